@@ -1,0 +1,130 @@
+"""Configuration: frozen dataclasses built from YAML, with errors that name file and field.
+
+:func:`from_mapping` builds any of the core's config dataclasses from a mapping, converting
+lists to tuples or arrays and nested mappings to nested dataclasses, and rejects unknown keys
+by name. :class:`SimConfig` bundles what the simulator needs; its defaults are the thesis's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from quad_sim.core.dynamics import Model
+from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.guidance import LOOKAHEADS_M
+from quad_sim.core.lidar import LidarConfig
+from quad_sim.core.reward import RewardConfig
+
+
+def load_yaml(file: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping; a missing file, bad YAML or a non-mapping is a clear error."""
+    path = Path(file)
+    if not path.is_file():
+        raise FileNotFoundError(f'config file not found: {path}')
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ValueError(f'{path}: invalid YAML: {err}') from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ValueError(f'{path}: expected a mapping at the top level, got {type(data).__name__}')
+    return data
+
+
+def _convert(value: Any, hint: Any, where: str) -> Any:
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if value is None:
+            return None
+        return _convert(value, args[0], where)
+    if origin is typing.Literal:
+        if value not in typing.get_args(hint):
+            raise ValueError(f'{where}: {value!r} is not one of {typing.get_args(hint)}')
+        return value
+    if dataclasses.is_dataclass(hint):
+        if not isinstance(value, Mapping):
+            raise ValueError(f'{where}: expected a mapping, got {value!r}')
+        return from_mapping(hint, value, where)
+    if hint is np.ndarray:
+        arr = np.asarray(value, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f'{where}: contains NaN or inf')
+        return arr
+    if origin is tuple:
+        args = typing.get_args(hint)
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f'{where}: expected a list, got {value!r}')
+        if args and args[-1] is not Ellipsis and len(value) != len(args):
+            raise ValueError(f'{where}: expected {len(args)} values, got {list(value)}')
+        item = args[0] if args else Any
+        return tuple(_convert(v, item, f'{where}[{i}]') for i, v in enumerate(value))
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f'{where}: expected a number, got {value!r}')
+        if not np.isfinite(value):
+            raise ValueError(f'{where}: must be finite, got {value!r}')
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f'{where}: expected an integer, got {value!r}')
+        return value
+    if hint is bool or hint is str:
+        if not isinstance(value, hint):
+            raise ValueError(f'{where}: expected a {hint.__name__}, got {value!r}')
+        return value
+    return value
+
+
+def from_mapping(cls: type, data: Mapping[str, Any], where: str = 'config') -> Any:
+    """Build dataclass ``cls`` from ``data``; ``where`` prefixes every error message."""
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ValueError(f'{where}: unknown key(s) {unknown}; expected some of {sorted(fields)}')
+    kwargs = {k: _convert(v, hints[k], f'{where}: {k}') for k, v in data.items()}
+    try:
+        return cls(**kwargs)
+    except TypeError as err:
+        raise ValueError(f'{where}: {err}') from None
+    except ValueError as err:
+        raise ValueError(f'{where}: {err}') from None
+
+
+@dataclasses.dataclass(frozen=True)
+class SimConfig:
+    """Everything the simulator needs besides the scenario; defaults are the thesis's."""
+
+    params: QuadParams = QuadParams()
+    """Vehicle parameters."""
+    model: Model = 'rigid_body'
+    """``rigid_body`` (with m ω×v) or ``thesis`` (the thesis equations exactly)."""
+    lidar: LidarConfig = LidarConfig()
+    """Rangefinder grid."""
+    reward: RewardConfig = RewardConfig()
+    """Reward weights and episode limits."""
+    lookaheads: tuple[float, ...] = LOOKAHEADS_M
+    """Look-ahead distances Δ of the observation, m."""
+
+    def __post_init__(self) -> None:
+        if self.model not in ('rigid_body', 'thesis'):
+            raise ValueError(f"model must be 'rigid_body' or 'thesis', got {self.model!r}")
+        if self.reward.lookahead not in self.lookaheads:
+            raise ValueError(
+                f'reward.lookahead {self.reward.lookahead} must be one of the lookaheads '
+                f'{self.lookaheads}'
+            )
+
+    @classmethod
+    def from_yaml(cls, file: str | Path) -> SimConfig:
+        return from_mapping(cls, load_yaml(file), str(file))

@@ -1,0 +1,159 @@
+"""Actions, inner control loops and the classical baseline controller.
+
+Actions are the thesis's (SPEC §8): four values in [-1, 1], mapped affinely to rotor forces in
+[F_min, F_max]. The inner loops (body-rate control and mixing through the inverse of B) turn a
+collective force and body-rate targets into rotor forces; :class:`BaselineController` puts an
+LOS velocity loop and a geometric attitude loop on top of them.
+
+The baseline reads only the observation, exactly what a policy sees, so it can fly wherever a
+policy does (the Gymnasium env, the evaluation, the ROS policy node). It recovers the desired
+course from the observed error, ``χ_d = χ - π χ_e`` (``χ`` from the body velocity and the
+attitude), flies at a cruise speed along it, and faces where it goes. It does not avoid
+obstacles: it is the path-following reference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quad_sim.core import frames
+from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.guidance import course_and_elevation
+from quad_sim.core.observation import EULER
+from quad_sim.core.observation import NAVIGATION_INDEX
+
+
+def action_to_forces(action: np.ndarray, params: QuadParams = QuadParams()) -> np.ndarray:
+    """Rotor forces (N, 4), N, of actions (N, 4) in [-1, 1] (values outside are clipped).
+
+    Raises:
+        ValueError: a shape other than (N, 4), or NaN/inf (names the rows).
+    """
+    action = np.asarray(action, dtype=float)
+    if action.ndim != 2 or action.shape[1] != 4:
+        raise ValueError(f'actions must have shape (N, 4), got {action.shape}')
+    bad = ~np.all(np.isfinite(action), axis=1)
+    if bad.any():
+        raise ValueError(f'actions contain NaN or inf for vehicles {np.flatnonzero(bad)}')
+    half = 0.5 * (params.force_max - params.force_min)
+    return params.force_min + half * (np.minimum(np.maximum(action, -1.0), 1.0) + 1.0)
+
+
+def forces_to_action(forces: np.ndarray, params: QuadParams = QuadParams()) -> np.ndarray:
+    """Inverse of :func:`action_to_forces`, clipped to [-1, 1]."""
+    half = 0.5 * (params.force_max - params.force_min)
+    return np.clip((np.asarray(forces, dtype=float) - params.force_min) / half - 1.0, -1, 1)
+
+
+def mix(thrust: np.ndarray, moments: np.ndarray, params: QuadParams = QuadParams()) -> np.ndarray:
+    """Rotor forces (N, 4) for a collective body z force ``thrust`` (N,) (negative lifts) and
+    moments (N, 3), by the inverse of B, saturated to [F_min, F_max]."""
+    wrench = np.concatenate((np.asarray(thrust, dtype=float)[:, None], moments), axis=-1)
+    forces = wrench @ np.linalg.inv(params.allocation).T
+    return np.clip(forces, params.force_min, params.force_max)
+
+
+def rate_control(
+    rates: np.ndarray, targets: np.ndarray, gain: float, params: QuadParams = QuadParams()
+) -> np.ndarray:
+    """Moments (N, 3) that drive body rates (N, 3) to ``targets`` (N, 3) with first-order
+    response ``gain`` (1/s), cancelling the gyroscopic term."""
+    inertia = np.asarray(params.inertia)
+    return inertia * gain * (targets - rates) + frames.cross(rates, rates * inertia)
+
+
+def attitude_rate_targets(
+    rotation: np.ndarray, desired: np.ndarray, gain: float
+) -> np.ndarray:
+    """Body-rate targets (N, 3) towards ``desired`` (N, 3, 3) from ``rotation`` (N, 3, 3), by
+    the geometric error ``e_R = ½ vee(R_dᵀ R - Rᵀ R_d)`` (Lee et al. 2010)."""
+    err = np.einsum('nji,njk->nik', desired, rotation)
+    skew = 0.5 * (err - np.swapaxes(err, 1, 2))
+    return -gain * np.stack((skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]), axis=-1)
+
+
+@dataclass(frozen=True)
+class BaselineGains:
+    """Tuning of :class:`BaselineController`."""
+
+    cruise_speed: float = 5.0
+    """Speed along the desired course, m/s."""
+    velocity_gain: float = 2.0
+    """Velocity loop, 1/s."""
+    max_accel: float = 8.0
+    """Limit of the commanded acceleration, m/s²."""
+    max_tilt_deg: float = 40.0
+    """Limit of the thrust tilt from vertical, deg."""
+    attitude_gain: float = 8.0
+    """Attitude loop, 1/s."""
+    rate_gain: float = 25.0
+    """Rate loop, 1/s."""
+    max_rate: float = 6.0
+    """Limit of the body-rate targets, rad/s."""
+    lookahead: float = 3.0
+    """Which look-ahead's errors steer, m."""
+
+
+class BaselineController:
+    """LOS guidance, velocity loop, geometric attitude loop, rate loop and mixing.
+
+    Args:
+        params: the vehicle (the same as the simulator's).
+        gains: tuning.
+
+    ``predict`` follows SB3's ``BasePolicy.predict``, so the evaluation and the twin can fly
+    this controller or a trained policy alike.
+    """
+
+    def __init__(self, params: QuadParams = QuadParams(), gains: BaselineGains = BaselineGains()):
+        self.params = params
+        self.gains = gains
+        tag = f'{gains.lookahead:g}'
+        self._chi = NAVIGATION_INDEX[f'chi_e_{tag}']
+        self._ups = NAVIGATION_INDEX[f'upsilon_e_{tag}']
+
+    def forces(self, navigation: np.ndarray) -> np.ndarray:
+        """Rotor forces (N, 4) for navigation observations (N, 17)."""
+        nav = np.asarray(navigation, dtype=float)
+        g, p = self.gains, self.params
+        rotation = frames.euler_to_matrix(nav[:, EULER])
+        velocity = np.einsum('nij,nj->ni', rotation, nav[:, 0:3])
+        course, elevation = course_and_elevation(velocity)
+        chi_d = course - np.pi * nav[:, self._chi]
+        ups_d = elevation - np.pi * nav[:, self._ups]
+        v_des = g.cruise_speed * np.stack(
+            (np.cos(ups_d) * np.cos(chi_d), np.cos(ups_d) * np.sin(chi_d), -np.sin(ups_d)), -1
+        )
+        accel = g.velocity_gain * (v_des - velocity)
+        norm = np.linalg.norm(accel, axis=1, keepdims=True)
+        accel *= np.minimum(1.0, g.max_accel / np.maximum(norm, 1e-9))
+        # Specific force the rotors must produce (NED): a - g e_z, tilt-limited.
+        force = accel - np.array([0.0, 0.0, p.gravity])
+        horizontal = np.linalg.norm(force[:, :2], axis=1, keepdims=True)
+        limit = np.tan(np.radians(g.max_tilt_deg)) * np.abs(force[:, 2:3])
+        force[:, :2] *= np.minimum(1.0, limit / np.maximum(horizontal, 1e-9))
+        b3 = -force / np.linalg.norm(force, axis=1, keepdims=True)
+        heading = np.stack((np.cos(chi_d), np.sin(chi_d), np.zeros_like(chi_d)), -1)
+        b2 = frames.cross(b3, heading)
+        b2 /= np.linalg.norm(b2, axis=1, keepdims=True)
+        desired = np.stack((frames.cross(b2, b3), b2, b3), axis=-1)
+        targets = np.clip(attitude_rate_targets(rotation, desired, g.attitude_gain),
+                          -g.max_rate, g.max_rate)
+        moments = rate_control(nav[:, 3:6], targets, g.rate_gain, p)
+        thrust = p.mass * np.einsum('ni,ni->n', force, rotation[:, :, 2])
+        return mix(thrust, moments, p)
+
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: object = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """Actions in [-1, 1] for an observation dict (batched (N, 17) or single (17,))."""
+        nav = np.asarray(observation['navigation'])
+        single = nav.ndim == 1
+        action = forces_to_action(self.forces(np.atleast_2d(nav)), self.params)
+        return (action[0] if single else action).astype(np.float32), None

@@ -1,0 +1,312 @@
+"""Quadcopter rigid-body dynamics (thesis §2.1.3, SPEC §2), batched over N vehicles.
+
+    M ν̇ + C(ν) + g(η) = B u,    η̇ = [R(Θ) v ; T(Θ) ω]
+
+Sign convention: a rotor force acts along +z of the FRD body frame, i.e. *down*. Lift is
+therefore negative, and hovering level needs ``F_i = -m g / 4 = -1.22625 N`` on every rotor
+(which is why ``F_min = -6 N``). Rotor 1 sits on the +x arm, 2 on -y, 3 on -x and 4 on +y, so
+with ``u = [F1, F2, F3, F4]``:
+
+    Z = F1 + F2 + F3 + F4,   L = l (F4 - F2),   M = l (F3 - F1),   N = λ (-F1 + F2 - F3 + F4).
+
+Two models (``model`` argument):
+
+- ``"rigid_body"`` (default): body-frame Newton-Euler, ``m (v̇ + ω × v) = F``. A digital twin
+  must carry the translational Coriolis term.
+- ``"thesis"``: the thesis equations exactly, without ``m ω × v``.
+
+Integration is fixed-step RK4 on position, attitude quaternion, body velocity and body rates;
+the quaternion is re-normalised after every step, so there is no Euler-angle singularity.
+Body rates saturate at ``QuadParams.max_body_rate`` (far above what a real airframe or gyro
+reaches): without it, RK4's stability bound on the gyroscopic term (|r| dt < 2.8) could be
+crossed by a long enough spin-up, and the twin promises that no action sequence produces inf.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from dataclasses import field
+from typing import Literal
+
+import numpy as np
+
+from quad_sim.core import frames
+
+Model = Literal['rigid_body', 'thesis']
+MODELS: tuple[str, ...] = ('rigid_body', 'thesis')
+
+# Layout of the packed state x (N, 13) that the integrator works on.
+POSITION = slice(0, 3)
+QUATERNION = slice(3, 7)
+VELOCITY = slice(7, 10)
+ANGULAR_VELOCITY = slice(10, 13)
+STATE_SIZE = 13
+
+
+@dataclass(frozen=True)
+class QuadParams:
+    """Physical parameters; the defaults are the thesis's Table 2.2 and 3.3."""
+
+    mass: float = 0.5
+    """Mass m, kg."""
+    gravity: float = 9.81
+    """Gravitational acceleration g, m/s²."""
+    arm_length: float = 0.5
+    """Distance l from the centre to each rotor, m."""
+    inertia: tuple[float, float, float] = (0.005, 0.005, 0.01)
+    """Principal moments of inertia (Ix, Iy, Iz), kg m²."""
+    yaw_moment_coef: float = 0.08
+    """Rotor drag-moment coefficient λ: yaw moment per newton of rotor force, m."""
+    force_min: float = -6.0
+    """Lower rotor-force limit F_min, N (negative is lift)."""
+    force_max: float = 6.0
+    """Upper rotor-force limit F_max, N."""
+    step_size: float = 0.01
+    """Integration step, s."""
+    max_body_rate: float = 50.0
+    """Saturation of each body rate, rad/s (keeps RK4 inside its stability region)."""
+    allocation: np.ndarray = field(init=False, repr=False, compare=False)
+    """B without its zero rows, (4, 4): rotor forces to [Z, L, M, N]."""
+
+    def __post_init__(self) -> None:
+        checks = {
+            'mass': self.mass > 0,
+            'gravity': self.gravity >= 0,
+            'arm_length': self.arm_length > 0,
+            'inertia': len(self.inertia) == 3 and min(self.inertia) > 0,
+            'yaw_moment_coef': self.yaw_moment_coef > 0,
+            'force_min': self.force_min < self.force_max,
+            'step_size': 0 < self.step_size <= 0.1,
+            'max_body_rate': self.max_body_rate > 0,
+        }
+        for name, ok in checks.items():
+            if not ok:
+                raise ValueError(
+                    f'QuadParams.{name} = {getattr(self, name)!r} is invalid: masses, lengths, '
+                    'inertias and rates must be positive, force_min < force_max and '
+                    '0 < step_size <= 0.1 s'
+                )
+        object.__setattr__(self, 'inertia', tuple(float(i) for i in self.inertia))
+        lv, lam = self.arm_length, self.yaw_moment_coef
+        b = np.array(
+            [[1, 1, 1, 1], [0, -lv, 0, lv], [-lv, 0, lv, 0], [-lam, lam, -lam, lam]], dtype=float
+        )
+        b.flags.writeable = False
+        object.__setattr__(self, 'allocation', b)
+
+    @property
+    def hover_force(self) -> float:
+        """Rotor force that hovers level: ``-m g / 4``, N."""
+        return -self.mass * self.gravity / 4.0
+
+    @property
+    def input_matrix(self) -> np.ndarray:
+        """The thesis's B (6, 4), rotor forces to body forces and moments."""
+        return np.vstack((np.zeros((2, 4)), self.allocation))
+
+
+def _check_model(model: str) -> bool:
+    """Returns whether ``model`` carries the Coriolis term; raises on an unknown name."""
+    if model not in MODELS:
+        raise ValueError(f'unknown dynamics model {model!r}; expected one of {MODELS}')
+    return model == 'rigid_body'
+
+
+def _wrench(forces: np.ndarray, params: QuadParams) -> tuple[np.ndarray, np.ndarray]:
+    """Collective body force Z (N,) and moments [L, M, N] (N, 3) of rotor forces (N, 4)."""
+    f1, f2, f3, f4 = forces.T
+    lv, lam = params.arm_length, params.yaw_moment_coef
+    moments = np.stack((lv * (f4 - f2), lv * (f3 - f1), lam * (-f1 + f2 - f3 + f4)), axis=-1)
+    return f1 + f2 + f3 + f4, moments
+
+
+def _nu_dot(
+    velocity: np.ndarray,
+    rates: np.ndarray,
+    thrust: np.ndarray,
+    moments: np.ndarray,
+    gravity_dir: np.ndarray,
+    params: QuadParams,
+    coriolis: bool,
+) -> np.ndarray:
+    """ν̇ (N, 6) from body velocity and rates (N, 3), the wrench, and the world z axis in body
+    coordinates ``gravity_dir`` (N, 3) (the third row of R)."""
+    accel = params.gravity * gravity_dir
+    accel[:, 2] += thrust / params.mass
+    if coriolis:
+        accel -= frames.cross(rates, velocity)
+    inertia = np.asarray(params.inertia)
+    ang_accel = (moments - frames.cross(rates, rates * inertia)) / inertia
+    return np.concatenate((accel, ang_accel), axis=-1)
+
+
+def derivative(
+    eta: np.ndarray,
+    nu: np.ndarray,
+    forces: np.ndarray,
+    params: QuadParams = QuadParams(),
+    model: Model = 'rigid_body',
+) -> tuple[np.ndarray, np.ndarray]:
+    """The equations of motion in the thesis's Euler-angle form.
+
+    Args:
+        eta (ndarray (N, 6)): [x, y, z] NED position, m, and [φ, θ, ψ] zyx Euler angles, rad.
+        nu (ndarray (N, 6)): [u, v, w] body velocity, m/s, and [p, q, r] body rates, rad/s.
+        forces (ndarray (N, 4)): rotor forces [F1..F4], N, used as given (not clipped).
+        params: physical parameters.
+        model: ``"rigid_body"`` (with ``m ω × v``) or ``"thesis"``.
+
+    Returns:
+        eta_dot (ndarray (N, 6)) and nu_dot (ndarray (N, 6)). Singular at θ = ±90°, as the
+        thesis's T(Θ) is; :func:`step` integrates a quaternion instead.
+    """
+    coriolis = _check_model(model)
+    eta, nu, forces = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (eta, nu, forces))
+    euler = eta[:, 3:6]
+    rotation = frames.euler_to_matrix(euler)
+    velocity, rates = nu[:, 0:3], nu[:, 3:6]
+    pos_dot = np.einsum('nij,nj->ni', rotation, velocity)
+    euler_dot = np.einsum('nij,nj->ni', frames.euler_rate_matrix(euler[:, 0], euler[:, 1]), rates)
+    thrust, moments = _wrench(forces, params)
+    nu_dot = _nu_dot(velocity, rates, thrust, moments, rotation[:, 2, :], params, coriolis)
+    return np.concatenate((pos_dot, euler_dot), axis=-1), nu_dot
+
+
+def _packed_derivative(
+    xt: np.ndarray, accel_z: np.ndarray, ang_accel: np.ndarray, params: QuadParams,
+    coriolis: bool,
+) -> np.ndarray:
+    """ẋᵀ (13, N) of the transposed packed state xᵀ (13, N), attitude as a quaternion.
+
+    ``accel_z`` (N,) is Z / m and ``ang_accel`` (3, N) the moments over the inertias. Written
+    component by component on contiguous rows: for the small batches of a single env or a ROS
+    node, NumPy's per-call overhead, not arithmetic, is what a step costs.
+    """
+    w, qx, qy, qz, u, v, wz, p, q, r = xt[3:]
+    out = np.empty_like(xt)
+    # Position rate R v, by v + w t + q_v × t with t = 2 q_v × v.
+    tx = 2.0 * (qy * wz - qz * v)
+    ty = 2.0 * (qz * u - qx * wz)
+    tz = 2.0 * (qx * v - qy * u)
+    out[0] = u + w * tx + qy * tz - qz * ty
+    out[1] = v + w * ty + qz * tx - qx * tz
+    out[2] = wz + w * tz + qx * ty - qy * tx
+    hp, hq, hr = 0.5 * p, 0.5 * q, 0.5 * r
+    out[3] = -(qx * hp + qy * hq + qz * hr)
+    out[4] = w * hp + qy * hr - qz * hq
+    out[5] = w * hq - qx * hr + qz * hp
+    out[6] = w * hr + qx * hq - qy * hp
+    # Gravity along the world z axis seen in the body frame: g times the third row of R.
+    g2 = 2.0 * params.gravity
+    out[7] = g2 * (qx * qz - w * qy)
+    out[8] = g2 * (qy * qz + w * qx)
+    out[9] = params.gravity - g2 * (qx * qx + qy * qy) + accel_z
+    if coriolis:
+        out[7] -= q * wz - r * v
+        out[8] -= r * u - p * wz
+        out[9] -= p * v - q * u
+    # Euler's equations, I ω̇ = τ - ω × I ω, with I diagonal.
+    ix, iy, iz = params.inertia
+    out[10] = ang_accel[0] - ((iz - iy) / ix) * q * r
+    out[11] = ang_accel[1] - ((ix - iz) / iy) * r * p
+    out[12] = ang_accel[2] - ((iy - ix) / iz) * p * q
+    return out
+
+
+def step(
+    x: np.ndarray,
+    forces: np.ndarray,
+    params: QuadParams = QuadParams(),
+    model: Model = 'rigid_body',
+) -> np.ndarray:
+    """Advance the packed state by one RK4 step of ``params.step_size``.
+
+    Args:
+        x (ndarray (N, 13)): packed state, see :class:`QuadState`.
+        forces (ndarray (N, 4)): rotor forces, N; clipped to [force_min, force_max] as in the
+            thesis, and held constant over the step.
+        params: physical parameters.
+        model: ``"rigid_body"`` or ``"thesis"``.
+
+    Returns:
+        ndarray (N, 13): the next state, unit quaternion, body rates saturated.
+    """
+    coriolis = _check_model(model)
+    # np.minimum/maximum: np.clip costs several times more on tiny arrays.
+    forces = np.minimum(np.maximum(forces, params.force_min), params.force_max)
+    thrust, moments = _wrench(forces, params)
+    accel_z = thrust / params.mass
+    ang_accel = np.ascontiguousarray((moments / np.asarray(params.inertia)).T)
+    dt = params.step_size
+    xt = np.ascontiguousarray(x.T)
+    k1 = _packed_derivative(xt, accel_z, ang_accel, params, coriolis)
+    k2 = _packed_derivative(xt + (0.5 * dt) * k1, accel_z, ang_accel, params, coriolis)
+    k3 = _packed_derivative(xt + (0.5 * dt) * k2, accel_z, ang_accel, params, coriolis)
+    k4 = _packed_derivative(xt + dt * k3, accel_z, ang_accel, params, coriolis)
+    nxt = xt + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    q = nxt[QUATERNION]
+    q /= np.sqrt(np.sum(q * q, axis=0))
+    rates = nxt[ANGULAR_VELOCITY]
+    np.minimum(np.maximum(rates, -params.max_body_rate, out=rates), params.max_body_rate,
+               out=rates)
+    return np.ascontiguousarray(nxt.T)
+
+
+@dataclass(frozen=True)
+class QuadState:
+    """Named view of the packed state ``x`` (N, 13) = [position, quaternion, velocity, rates].
+
+    position: NED, m; quaternion: FRD to NED, (w, x, y, z); velocity: body FRD, m/s;
+    angular_velocity: body FRD [p, q, r], rad/s.
+    """
+
+    x: np.ndarray
+
+    @classmethod
+    def at_rest(
+        cls, position: np.ndarray, euler: np.ndarray | None = None
+    ) -> QuadState:
+        """Vehicles at rest at ``position`` (N, 3) with attitude ``euler`` (N, 3) (default level)."""
+        position = np.atleast_2d(np.asarray(position, dtype=float))
+        x = np.zeros((position.shape[0], STATE_SIZE))
+        x[:, POSITION] = position
+        x[:, QUATERNION] = (
+            frames.euler_to_quat(euler) if euler is not None else np.array([1.0, 0, 0, 0])
+        )
+        return cls(x)
+
+    @property
+    def position(self) -> np.ndarray:
+        return self.x[:, POSITION]
+
+    @property
+    def quaternion(self) -> np.ndarray:
+        return self.x[:, QUATERNION]
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.x[:, VELOCITY]
+
+    @property
+    def angular_velocity(self) -> np.ndarray:
+        return self.x[:, ANGULAR_VELOCITY]
+
+    @property
+    def euler(self) -> np.ndarray:
+        """(N, 3) zyx Euler angles [φ, θ, ψ], rad."""
+        return frames.quat_to_euler(self.quaternion)
+
+    @property
+    def velocity_ned(self) -> np.ndarray:
+        """(N, 3) world-frame velocity, m/s."""
+        return frames.rotate(self.quaternion, self.velocity)
+
+    @property
+    def eta(self) -> np.ndarray:
+        """(N, 6) thesis pose [x, y, z, φ, θ, ψ]."""
+        return np.concatenate((self.position, self.euler), axis=-1)
+
+    @property
+    def nu(self) -> np.ndarray:
+        """(N, 6) thesis velocities [u, v, w, p, q, r]."""
+        return self.x[:, VELOCITY.start:]

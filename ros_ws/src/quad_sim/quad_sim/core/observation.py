@@ -1,0 +1,57 @@
+"""The observation layout (thesis §3.3, SPEC §8), defined once.
+
+``navigation`` (N, 17), float32:
+
+====  =========================  =====================================  ======
+idx   name                       meaning                                unit
+====  =========================  =====================================  ======
+0-2   u, v, w                    body velocity (FRD)                    m/s
+3-5   p, q, r                    body rates                             rad/s
+6-8   roll, pitch, yaw           zyx Euler angles (NED)                 rad
+9-14  chi_e_1 .. upsilon_e_5     course / elevation errors, Δ = 1, 3, 5  [-1, 1]
+15    cross_track_error          e (right of the path positive)         m
+16    vertical_track_error       h (below the path positive)            m
+====  =========================  =====================================  ======
+
+``lidar`` (N, 1, 15, 15), float32: the closeness grid (rows elevation -90° to 90°, columns
+azimuth -168° to 168° relative to the heading), 0 = nothing within range, 1 = touching.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quad_sim.core.guidance import LOOKAHEADS_M
+from quad_sim.core.guidance import Tracking
+
+
+def navigation_fields(lookaheads: tuple[float, ...] = LOOKAHEADS_M) -> tuple[str, ...]:
+    """Names of the navigation entries, in order."""
+    errors = []
+    for d in lookaheads:
+        tag = f'{d:g}'
+        errors += [f'chi_e_{tag}', f'upsilon_e_{tag}']
+    return ('u', 'v', 'w', 'p', 'q', 'r', 'roll', 'pitch', 'yaw', *errors,
+            'cross_track_error', 'vertical_track_error')
+
+
+NAVIGATION_FIELDS: tuple[str, ...] = navigation_fields()
+NAVIGATION_INDEX: dict[str, int] = {name: i for i, name in enumerate(NAVIGATION_FIELDS)}
+NAV = slice(0, 6)
+EULER = slice(6, 9)
+
+
+def navigation(nu: np.ndarray, euler: np.ndarray, tracking: Tracking) -> np.ndarray:
+    """The navigation vector (N, 9 + 2K + 2) of body velocities ``nu`` (N, 6), Euler angles
+    ``euler`` (N, 3) and the path tracking of K look-aheads."""
+    errors = np.stack((tracking.course_error, tracking.elevation_error), axis=-1)
+    return np.concatenate(
+        (
+            nu,
+            euler,
+            errors.reshape(len(nu), -1),
+            tracking.cross_track[:, None],
+            tracking.vertical_track[:, None],
+        ),
+        axis=-1,
+    ).astype(np.float32)

@@ -1,0 +1,102 @@
+"""Reward and episode limits (thesis §3.5, Table 3.3; SPEC §7).
+
+Per step ``r = λ r_pf + r_s + (1 - λ) r_ca + r_prog`` with
+
+- path following ``r_pf = c_pf (χ_e² + υ_e²)`` at the Δ = 3 m look-ahead (errors in [-1, 1]);
+- smoothness ``r_s = -Σ ω_i²`` over the body rates with ``|ω_i| > 4π`` rad/s;
+- collision avoidance ``r_ca = -Σ_ij (β_ij / (γ_c max(1 - c_ij, ε_c)²))² / Σ_ij β_ij`` over the
+  closeness grid, with ray weights ``β_ij = (1 - |a_j| / 180°)(1 - |b_i| / 90°) + 0.05`` that
+  favour rays ahead and level;
+- progress ``r_prog = c_prog Δs`` (metres of path gained this step): not in the thesis, 0 by
+  default; the thesis reward has no incentive to move along the path at all.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quad_sim.core.lidar import LidarConfig
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward weights and episode limits; the defaults are the thesis code's."""
+
+    path_weight: float = 0.6
+    """λ: weight of path following against collision avoidance."""
+    path_coef: float = -6.0
+    """c_pf."""
+    lookahead: float = 3.0
+    """Δ of the errors that r_pf uses, m."""
+    rate_threshold: float = 4.0 * np.pi
+    """Body rates above this are penalised by r_s, rad/s."""
+    closeness_scale: float = 12.5
+    """γ_c (d_max / 2 in the thesis)."""
+    closeness_eps: float = 0.05
+    """ε_c: floor of 1 - c in r_ca."""
+    progress_coef: float = 0.0
+    """c_prog: reward per metre of path progress (0 = thesis)."""
+    min_total: float = -2000.0
+    """r_min: the episode ends when the summed reward falls below it."""
+    max_steps: int = 10000
+    """t_max: time limit, steps."""
+    end_radius: float = 1.0
+    """The path end counts as reached within this distance, m."""
+    safety_radius: float = 1.0
+    """A collision is a distance to a sphere's centre <= its radius + this, m."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.path_weight <= 1.0:
+            raise ValueError(f'path_weight must be in [0, 1], got {self.path_weight}')
+        positive = ('lookahead', 'closeness_scale', 'closeness_eps', 'end_radius')
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
+        if self.max_steps < 1 or self.safety_radius < 0 or self.rate_threshold < 0:
+            raise ValueError(
+                'max_steps must be >= 1 and safety_radius, rate_threshold >= 0, got '
+                f'{self.max_steps}, {self.safety_radius}, {self.rate_threshold}'
+            )
+
+
+def ray_weights(lidar: LidarConfig) -> np.ndarray:
+    """β (n_elevation, n_azimuth) of the r_ca term."""
+    az = 1.0 - np.abs(lidar.azimuth) / np.pi
+    el = 1.0 - np.abs(lidar.elevation) / (np.pi / 2)
+    return el[:, None] * az[None, :] + 0.05
+
+
+def reward_terms(
+    course_error: np.ndarray,
+    elevation_error: np.ndarray,
+    rates: np.ndarray,
+    closeness: np.ndarray,
+    progress_m: np.ndarray,
+    config: RewardConfig,
+    weights: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """The reward terms of N vehicles.
+
+    Args:
+        course_error, elevation_error (ndarray (N,)): χ_e and υ_e at ``config.lookahead``.
+        rates (ndarray (N, 3)): body rates, rad/s.
+        closeness (ndarray (N, n_el, n_az)): closeness grid.
+        progress_m (ndarray (N,)): path gained this step, m.
+        config: weights.
+        weights (ndarray (n_el, n_az)): β from :func:`ray_weights`.
+
+    Returns:
+        dict of (N,) arrays: ``path``, ``smooth``, ``collision``, ``progress`` (the unweighted
+        terms) and ``total`` (the weighted sum).
+    """
+    r_pf = config.path_coef * (course_error**2 + elevation_error**2)
+    r_s = -np.sum(np.where(np.abs(rates) > config.rate_threshold, rates * rates, 0.0), axis=-1)
+    gap = np.maximum(1.0 - closeness, config.closeness_eps)
+    ratio = weights / (config.closeness_scale * gap * gap)
+    r_ca = -np.sum(ratio * ratio, axis=(-2, -1)) / weights.sum()
+    r_prog = config.progress_coef * progress_m
+    lam = config.path_weight
+    total = lam * r_pf + r_s + (1.0 - lam) * r_ca + r_prog
+    return {'path': r_pf, 'smooth': r_s, 'collision': r_ca, 'progress': r_prog, 'total': total}

@@ -1,0 +1,225 @@
+"""N quadcopters, each on its own path among its own spheres, stepped in one call.
+
+This is the one loop the Gymnasium env, the batched VecEnv and the evaluation all run:
+dynamics (:mod:`dynamics`), path tracking (:mod:`guidance`), LIDAR (:mod:`lidar`), reward
+(:mod:`reward`) and the episode-end rules of SPEC §7. It never resets by itself: callers reset
+the rows that ended (auto-reset is the VecEnv's job).
+
+Episode end, checked after every step, first match wins:
+
+1. ``collision``: distance to a sphere centre <= radius + safety radius (terminated);
+2. ``reached_end``: within ``end_radius`` of the last waypoint, or past the plane through it
+   normal to the path (terminated);
+3. ``reward_below_min``: summed reward < r_min (terminated: a failure the task defines);
+4. ``time_limit``: t >= t_max steps (truncated).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+from quad_sim.core import dynamics
+from quad_sim.core import frames
+from quad_sim.core import lidar
+from quad_sim.core.config import SimConfig
+from quad_sim.core.guidance import Tracking
+from quad_sim.core.guidance import track
+from quad_sim.core.observation import navigation
+from quad_sim.core.path import QPMI
+from quad_sim.core.reward import ray_weights
+from quad_sim.core.reward import reward_terms
+from quad_sim.core.scenarios import Scenario
+
+
+class EndReason(IntEnum):
+    """Why an episode ended (``NONE`` while it runs)."""
+
+    NONE = 0
+    COLLISION = 1
+    REACHED_END = 2
+    REWARD_BELOW_MIN = 3
+    TIME_LIMIT = 4
+
+    @property
+    def label(self) -> str:
+        return self.name.lower()
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one step of N vehicles produced (all arrays (N,))."""
+
+    reward: np.ndarray
+    terms: dict[str, np.ndarray]
+    """Unweighted reward terms ``path``, ``smooth``, ``collision``, ``progress``."""
+    terminated: np.ndarray
+    truncated: np.ndarray
+    reason: np.ndarray
+    """:class:`EndReason` values."""
+
+
+class BatchSimulator:
+    """State, paths and obstacles of N vehicles.
+
+    Args:
+        num_vehicles: N.
+        config: vehicle, LIDAR and reward configuration.
+
+    Attributes (after :meth:`reset` of every row):
+        x (ndarray (N, 13)): packed state, see :class:`dynamics.QuadState`.
+        paths (QPMI): one path per vehicle.
+        centers (ndarray (N, K, 3)), radii (ndarray (N, K)): spheres; radius 0 is no sphere.
+        steps (ndarray (N,) int), total_reward (ndarray (N,)): per-episode counters.
+        tracking (Tracking), ranges (ndarray (N, 15, 15)): the latest sensing.
+        navigation (ndarray (N, 17) float32), closeness (ndarray (N, 1, 15, 15) float32): the
+            observation of the current state.
+        collided (ndarray (N,) bool): the current state is in collision.
+    """
+
+    def __init__(self, num_vehicles: int, config: SimConfig = SimConfig()) -> None:
+        if num_vehicles < 1:
+            raise ValueError(f'num_vehicles must be >= 1, got {num_vehicles}')
+        self.num_vehicles = n = num_vehicles
+        self.config = config
+        self._weights = ray_weights(config.lidar)
+        self._reward_index = config.lookaheads.index(config.reward.lookahead)
+        self.x = dynamics.QuadState.at_rest(np.zeros((n, 3))).x
+        self.paths: QPMI | None = None
+        self.centers = np.zeros((n, 0, 3))
+        self.radii = np.zeros((n, 0))
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.total_reward = np.zeros(n)
+        self.collided = np.zeros(n, dtype=bool)
+        self.scenarios: list[Scenario | None] = [None] * n
+        nav_size = 9 + 2 * len(config.lookaheads) + 2
+        self.navigation = np.zeros((n, nav_size), dtype=np.float32)
+        self.closeness = np.zeros((n, 1, *config.lidar.shape), dtype=np.float32)
+        self.ranges = np.full((n, *config.lidar.shape), config.lidar.max_range)
+        self.path_end = np.zeros((n, 3))
+        k = len(config.lookaheads)
+        self.tracking = Tracking(*(np.zeros(n) for _ in range(5)), np.zeros((n, k)),
+                                 np.zeros((n, k)), np.zeros(n), np.zeros(n))
+
+    @property
+    def state(self) -> dynamics.QuadState:
+        return dynamics.QuadState(self.x)
+
+    def reset(self, rows: Sequence[int], scenarios: Sequence[Scenario]) -> None:
+        """Start new episodes on ``rows`` from the given layouts (at rest, level, on heading)."""
+        rows = np.asarray(rows, dtype=np.intp).reshape(-1)
+        if len(rows) != len(scenarios):
+            raise ValueError(f'{len(rows)} rows but {len(scenarios)} scenarios')
+        if len(rows) == 0:
+            return
+        for r, sc in zip(rows, scenarios):
+            self.scenarios[r] = sc
+        if self.paths is None:
+            if any(sc is None for sc in self.scenarios):
+                raise ValueError('the first reset must cover every vehicle')
+            self.paths = QPMI([sc.waypoints for sc in self.scenarios])
+        else:
+            self.paths.replace(rows, [sc.waypoints for sc in scenarios])
+        self.path_end[rows] = [sc.waypoints[-1] for sc in scenarios]
+        k = max(len(sc.radii) for sc in scenarios)
+        if k > self.radii.shape[1]:
+            pad = k - self.radii.shape[1]
+            self.centers = np.pad(self.centers, ((0, 0), (0, pad), (0, 0)))
+            self.radii = np.pad(self.radii, ((0, 0), (0, pad)))
+        self.centers[rows] = 0.0
+        self.radii[rows] = 0.0
+        for r, sc in zip(rows, scenarios):
+            self.centers[r, : len(sc.radii)] = sc.centers
+            self.radii[r, : len(sc.radii)] = sc.radii
+        starts = np.array([sc.start_position for sc in scenarios])
+        euler = np.zeros((len(rows), 3))
+        euler[:, 2] = [sc.start_yaw for sc in scenarios]
+        self.x[rows] = dynamics.QuadState.at_rest(starts, euler).x
+        self.steps[rows] = 0
+        self.total_reward[rows] = 0.0
+        self.tracking.s[rows] = 0.0
+        self._sense(rows)
+
+    def _sense(self, rows: np.ndarray | slice) -> None:
+        """Track, scan and observe ``rows``; updates the stored sensing in place."""
+        x = self.x[rows]
+        quat = x[:, dynamics.QUATERNION]
+        pos = x[:, dynamics.POSITION]
+        full = isinstance(rows, slice)
+        paths = self.paths if full else self.paths.take(rows)
+        tracking = track(
+            paths,
+            pos,
+            frames.rotate(quat, x[:, dynamics.VELOCITY]),
+            self.tracking.s[rows],
+            self.config.lookaheads,
+        )
+        euler = frames.quat_to_euler(quat)
+        ranges = lidar.scan(
+            pos, euler[:, 2], euler[:, 1], self.centers[rows], self.radii[rows],
+            self.config.lidar,
+        )
+        self.ranges[rows] = ranges
+        self.closeness[rows, 0] = lidar.closeness(ranges, self.config.lidar.max_range)
+        self.navigation[rows] = navigation(x[:, dynamics.VELOCITY.start:], euler, tracking)
+        if full:
+            self.tracking = tracking
+        else:
+            for name, value in vars(tracking).items():
+                getattr(self.tracking, name)[rows] = value
+        centers, radii = self.centers[rows], self.radii[rows]
+        gap_sq = np.sum((centers - pos[:, None, :]) ** 2, axis=-1)
+        limit = radii + self.config.reward.safety_radius
+        self.collided[rows] = np.any((gap_sq <= limit * limit) & (radii > 0), axis=1)
+
+    def step(self, forces: np.ndarray) -> StepResult:
+        """Apply rotor forces (N, 4), N, for one step and evaluate the new state.
+
+        Raises:
+            ValueError: forces of the wrong shape, or NaN/inf among them (names the rows).
+            FloatingPointError: a non-finite state (names the rows; should never happen).
+        """
+        if self.paths is None:
+            raise RuntimeError('call reset() for every vehicle before step()')
+        forces = np.asarray(forces, dtype=float)
+        if forces.shape != (self.num_vehicles, 4):
+            raise ValueError(
+                f'forces must have shape ({self.num_vehicles}, 4), got {forces.shape}'
+            )
+        bad = ~np.all(np.isfinite(forces), axis=1)
+        if bad.any():
+            raise ValueError(f'non-finite rotor forces for vehicles {np.flatnonzero(bad)}')
+        cfg = self.config
+        s_before = self.tracking.s.copy()
+        self.x = dynamics.step(self.x, forces, cfg.params, cfg.model)
+        bad = ~np.all(np.isfinite(self.x), axis=1)
+        if bad.any():
+            raise FloatingPointError(f'non-finite state for vehicles {np.flatnonzero(bad)}')
+        self._sense(slice(None))
+        tr = self.tracking
+        terms = reward_terms(
+            tr.course_error[:, self._reward_index],
+            tr.elevation_error[:, self._reward_index],
+            self.x[:, dynamics.ANGULAR_VELOCITY],
+            self.closeness[:, 0],
+            tr.s - s_before,
+            cfg.reward,
+            self._weights,
+        )
+        reward = terms.pop('total')
+        self.total_reward += reward
+        self.steps += 1
+        to_end = np.linalg.norm(self.x[:, dynamics.POSITION] - self.path_end, axis=1)
+        at_end = to_end <= cfg.reward.end_radius
+        past_end = (tr.s >= self.paths.length - 1e-9) & (tr.along_track > 0.0)
+        reason = np.full(self.num_vehicles, EndReason.NONE, dtype=np.int8)
+        reason[self.steps >= cfg.reward.max_steps] = EndReason.TIME_LIMIT
+        reason[self.total_reward < cfg.reward.min_total] = EndReason.REWARD_BELOW_MIN
+        reason[at_end | past_end] = EndReason.REACHED_END
+        reason[self.collided] = EndReason.COLLISION
+        truncated = reason == EndReason.TIME_LIMIT
+        terminated = (reason != EndReason.NONE) & ~truncated
+        return StepResult(reward, terms, terminated, truncated, reason)

@@ -1,0 +1,23 @@
+"""ament_python package quad_train; also installs with pip."""
+
+from setuptools import find_packages
+from setuptools import setup
+
+package_name = 'quad_train'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools', 'numpy', 'gymnasium', 'stable-baselines3', 'matplotlib'],
+    python_requires='>=3.10',
+    zip_safe=True,
+    maintainer='quad_sim maintainers',
+    description='Gymnasium env, batched SB3 VecEnv, evaluation and training for quad_sim.',
+    license='Apache-2.0',
+    entry_points={'console_scripts': ['quad_train = quad_train.cli:main']},
+)
