@@ -1,0 +1,41 @@
+# make demo: set up .venv if needed, then run the main job with the shipped defaults.
+# make test: set up .venv if needed, then run the test suite.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+SOURCES := $(shell find ros_ws/src -name '*.py' -o -name '*.xml' -o -name '*.cfg' -o -name '*.yaml')
+
+# DDS discovery stays on this machine for everything make starts.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+
+.PHONY: demo test bench lint clean
+
+$(VENV)/.deps: requirements.txt
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
+	$(PIP) install --quiet torch==2.13.0
+	$(PIP) install --quiet -r requirements.txt
+	touch $@
+
+# A real (non-editable) install: it writes the ament index, package.xml and executables
+# under the venv prefix, which `ros2 run` needs and `pip install -e` would not write.
+$(VENV)/.installed: $(VENV)/.deps $(SOURCES)
+	$(PIP) install --quiet --no-deps --no-build-isolation --force-reinstall \
+		ros_ws/src/quad_sim ros_ws/src/quad_train
+	touch $@
+
+demo: $(VENV)/.installed
+	$(VENV)/bin/quad_train evaluate --controller baseline --scenario 3d 3d-obstacles \
+		--episodes 50 --seed 0 --out runs/demo
+
+test: $(VENV)/.installed
+	$(PY) -m pytest
+
+bench: $(VENV)/.installed
+	$(PY) scripts/bench_env.py
+
+lint: $(VENV)/.deps
+	$(VENV)/bin/ruff check ros_ws scripts tests
+
+clean:
+	rm -rf $(VENV) runs build install log

@@ -1,0 +1,122 @@
+"""Anything that flies: the baseline controller or a trained SB3 policy, behind one
+``predict(observation) -> (actions, state)`` interface (SB3's)."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from quad_sim.core.config import SimConfig
+from quad_sim.core.control import BaselineController
+
+
+def policy_dirs() -> list[Path]:
+    """Where shipped policies are looked for, in order: ``$QUAD_POLICY_DIR``, ``policies/`` in
+    the working directory (a source checkout), and ``<prefix>/share/quad_train/policies``."""
+    dirs = [Path(os.environ['QUAD_POLICY_DIR'])] if 'QUAD_POLICY_DIR' in os.environ else []
+    return dirs + [Path.cwd() / 'policies', Path(sys.prefix) / 'share' / 'quad_train' / 'policies']
+
+
+class Controller(Protocol):
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: object = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, object]: ...
+
+
+class PolicyController:
+    """An SB3 PPO policy with the observation normalisation it was trained with.
+
+    Args:
+        model_file: the ``.zip`` saved by SB3.
+        normalize_file: the pickled ``VecNormalize`` beside it (default
+            ``<model stem>_vecnormalize.pkl`` or ``vecnormalize.pkl`` in the same folder, if
+            present).
+    """
+
+    def __init__(self, model_file: str | Path, normalize_file: str | Path | None = None):
+        from stable_baselines3 import PPO
+
+        model_file = Path(model_file)
+        if not model_file.is_file():
+            raise FileNotFoundError(f'policy file not found: {model_file}')
+        try:
+            self.model = PPO.load(model_file, device='cpu')
+        except Exception as err:  # SB3 raises many types for a corrupt zip
+            raise ValueError(f'cannot load policy {model_file}: {err}') from err
+        self.obs_rms = None
+        self.clip_obs = np.inf
+        self.epsilon = 1e-8
+        candidates = [normalize_file] if normalize_file is not None else [
+            model_file.with_name(model_file.stem + '_vecnormalize.pkl'),
+            model_file.with_name('vecnormalize.pkl'),
+        ]
+        for file in candidates:
+            if file is not None and Path(file).is_file():
+                self._load_normalization(Path(file))
+                break
+        else:
+            if normalize_file is not None:
+                raise FileNotFoundError(f'normalisation file not found: {normalize_file}')
+
+    def _load_normalization(self, file: Path) -> None:
+        import pickle
+
+        try:
+            with open(file, 'rb') as f:
+                vec_normalize = pickle.load(f)
+        except Exception as err:
+            raise ValueError(f'cannot load normalisation stats {file}: {err}') from err
+        if getattr(vec_normalize, 'norm_obs', False):
+            self.obs_rms = vec_normalize.obs_rms
+            self.clip_obs = vec_normalize.clip_obs
+            self.epsilon = vec_normalize.epsilon
+            self.norm_obs_keys = vec_normalize.norm_obs_keys
+
+    def normalize(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        if self.obs_rms is None:
+            return observation
+        out = dict(observation)
+        for key in self.norm_obs_keys:
+            rms = self.obs_rms[key]
+            out[key] = np.clip(
+                (observation[key] - rms.mean) / np.sqrt(rms.var + self.epsilon),
+                -self.clip_obs, self.clip_obs,
+            ).astype(np.float32)
+        return out
+
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: object = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, object]:
+        return self.model.predict(self.normalize(observation), state, episode_start,
+                                  deterministic)
+
+
+def load_controller(name: str, config: SimConfig | None = None) -> Controller:
+    """``baseline``, ``default`` (the shipped policy in ``policies/default``) or a path to a
+    policy ``.zip``."""
+    config = config if config is not None else SimConfig()
+    if name == 'baseline':
+        return BaselineController(config.params)
+    if name == 'default':
+        for folder in policy_dirs():
+            if (folder / 'default' / 'model.zip').is_file():
+                return PolicyController(folder / 'default' / 'model.zip')
+        raise FileNotFoundError(
+            f'no shipped default policy (default/model.zip) in {[str(d) for d in policy_dirs()]}'
+            '; use --controller baseline or a policy path'
+        )
+    if name.endswith('.zip') or Path(name).exists():
+        return PolicyController(name)
+    raise ValueError(f"unknown controller {name!r}: expected 'baseline', 'default' or a .zip")

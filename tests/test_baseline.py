@@ -1,0 +1,44 @@
+"""The classical baseline flies the obstacle-free scenarios (the model is flyable)."""
+
+import numpy as np
+import pytest
+
+from quad_sim.core.control import BaselineController
+from quad_sim.core.control import action_to_forces
+from quad_sim.core.control import forces_to_action
+from quad_sim.core.control import mix
+from quad_sim.core.dynamics import QuadParams
+from quad_train.evaluate import run_episodes
+
+P = QuadParams()
+
+
+def test_mixing_inverts_b():
+    thrust, moments = np.array([-4.0]), np.array([[0.1, -0.2, 0.05]])
+    forces = mix(thrust, moments, P)
+    assert P.allocation @ forces[0] == pytest.approx(np.concatenate((thrust, moments[0])))
+
+
+def test_actions_map_affinely_to_force_limits():
+    assert action_to_forces(np.array([[-1.0, 0.0, 1.0, 2.0]])) == pytest.approx(
+        np.array([[-6.0, 0.0, 6.0, 6.0]]))
+    hover = np.full((1, 4), P.hover_force)
+    assert action_to_forces(forces_to_action(hover)) == pytest.approx(hover)
+
+
+def test_baseline_at_rest_on_path_holds_weight_and_pitches_nose_down_to_go():
+    nav = np.zeros((1, 17))  # level, at rest, on the path, heading north along it
+    forces = BaselineController().forces(nav)
+    thrust, roll, pitch, yaw = P.allocation @ forces[0]
+    assert thrust == pytest.approx(-P.mass * P.gravity)  # collective carries the weight
+    assert pitch < 0  # nose down: accelerate forward along the path
+    assert roll == pytest.approx(0.0) and yaw == pytest.approx(0.0)
+
+
+@pytest.mark.expensive
+@pytest.mark.parametrize('scenario', ['simple-1d', '1d', '2d', '3d'])
+def test_baseline_flies_obstacle_free_scenarios(scenario):
+    result = run_episodes(BaselineController(P), scenario, episodes=50, seed=0)
+    assert result.metrics['failure_rate'] == 0.0
+    assert result.metrics['median_ape_m'] < 1.0
+    assert set(result.end_reasons) == {'reached_end'}

@@ -1,0 +1,163 @@
+"""The Gymnasium environment: checkers, determinism, episode ends, bad input, render."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import quad_train  # noqa: F401  (registers the env)
+from quad_sim.core.control import BaselineController
+from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.scenarios import Scenario
+from quad_train.env import QuadPathColavEnv
+
+HOVER_ACTION = np.full(4, QuadParams().hover_force / 6.0, dtype=np.float32)
+
+
+# Expected: the navigation Box is unbounded by design, and the closeness grid is not an image
+# for SB3's default CNN (the project's own extractor takes it).
+@pytest.mark.filterwarnings('ignore:.*Box observation space m.*infinity')
+@pytest.mark.filterwarnings('ignore:It seems that your observation.* lidar is an image')
+@pytest.mark.filterwarnings('ignore:The minimal resolution for an image')
+@pytest.mark.parametrize('scenario', ['3d', '3d-obstacles', 'dead-end'])
+def test_passes_gymnasium_and_sb3_checkers(scenario):
+    gym_check_env(QuadPathColavEnv(scenario), skip_render_check=True)
+    sb3_check_env(QuadPathColavEnv(scenario), warn=True)
+
+
+def test_made_by_id_with_spaces_of_the_spec():
+    env = gym.make('QuadPathColav-v0', scenario='3d')
+    assert env.observation_space['navigation'].shape == (17,)
+    assert env.observation_space['lidar'].shape == (1, 15, 15)
+    assert env.action_space.shape == (4,)
+    assert env.action_space.low.min() == -1.0 and env.action_space.high.max() == 1.0
+    obs, info = env.reset(seed=0)
+    assert obs['navigation'].dtype == np.float32 and obs['lidar'].dtype == np.float32
+    assert {'progress', 'cross_track_error', 'vertical_track_error', 'collision'} <= set(info)
+
+
+def run(env, seed, steps=300):
+    obs, _ = env.reset(seed=seed)
+    ctl = BaselineController()
+    out = [obs['navigation']]
+    for _ in range(steps):
+        obs, reward, term, trunc, info = env.step(ctl.predict(obs)[0])
+        out.append(np.append(obs['navigation'], reward))
+        if term or trunc:
+            break
+    return out
+
+
+def test_same_seed_same_episode():
+    a = run(QuadPathColavEnv('3d-obstacles'), 4)
+    b = run(QuadPathColavEnv('3d-obstacles'), 4)
+    c = run(QuadPathColavEnv('3d-obstacles'), 5)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert not np.array_equal(a[0], c[0])
+
+
+def test_step_info_carries_reward_terms_and_end_reason():
+    env = QuadPathColavEnv('3d')
+    env.reset(seed=0)
+    _, reward, term, trunc, info = env.step(HOVER_ACTION)
+    for key in ('reward_path', 'reward_smooth', 'reward_collision', 'reward_progress'):
+        assert key in info
+    assert reward == pytest.approx(0.6 * info['reward_path'] + info['reward_smooth']
+                                   + 0.4 * info['reward_collision'] + info['reward_progress'])
+    assert info['end_reason'] is None and not term and not trunc
+
+
+def straight_layout(spheres=()):
+    wp = np.stack((np.linspace(0, 60, 4), np.zeros(4), np.zeros(4)), axis=-1)
+    centers = np.array([c for c, _ in spheres], float).reshape(-1, 3)
+    radii = np.array([r for _, r in spheres], float)
+    return Scenario('line', wp, centers, radii, np.zeros(3), 0.0)
+
+
+def test_flying_into_a_sphere_terminates_with_collision():
+    env = QuadPathColavEnv('3d')
+    env.reset(seed=0, options={'scenario': straight_layout([([10.0, 0, 0], 3.0)])})
+    ctl = BaselineController()
+    obs = env.reset(seed=0, options={'scenario': straight_layout([([10.0, 0, 0], 3.0)])})[0]
+    for _ in range(2000):
+        obs, _, term, trunc, info = env.step(ctl.predict(obs)[0])
+        if term or trunc:
+            break
+    assert term and not trunc
+    assert info['end_reason'] == 'collision' and info['collision']
+    assert info['is_success'] is False
+    # The centre is 10 m ahead, radius 3 + safety 1: the episode ends at x ≈ 6 m.
+    assert env.sim.x[0, 0] == pytest.approx(6.0, abs=0.2)
+
+
+def test_reaching_the_end_terminates_with_success():
+    env = QuadPathColavEnv('3d')
+    obs, _ = env.reset(seed=0, options={'scenario': straight_layout()})
+    ctl = BaselineController()
+    for _ in range(3000):
+        obs, _, term, trunc, info = env.step(ctl.predict(obs)[0])
+        if term or trunc:
+            break
+    assert term and info['end_reason'] == 'reached_end' and info['is_success']
+    assert info['progress'] > 0.98
+
+
+def test_free_fall_ends_by_reward_below_min_and_time_limit_truncates():
+    from quad_sim.core.config import SimConfig
+    from quad_sim.core.reward import RewardConfig
+
+    env = QuadPathColavEnv('3d')
+    env.reset(seed=0)
+    for _ in range(10000):
+        _, _, term, trunc, info = env.step(np.ones(4, dtype=np.float32))  # all rotors push down
+        if term or trunc:
+            break
+    assert term and info['end_reason'] == 'reward_below_min'
+    short = QuadPathColavEnv('3d', SimConfig(reward=RewardConfig(max_steps=5)))
+    short.reset(seed=0)
+    for k in range(5):
+        _, _, term, trunc, info = short.step(HOVER_ACTION)
+    assert trunc and not term and info['end_reason'] == 'time_limit'
+
+
+@pytest.mark.parametrize('action, message', [
+    (np.zeros(3), 'shape'),
+    (np.array([0.0, np.nan, 0.0, 0.0]), 'NaN'),
+    (np.array([0.0, np.inf, 0.0, 0.0]), 'NaN or inf'),
+])
+def test_bad_actions_raise_clear_errors_and_leave_the_state_alone(action, message):
+    env = QuadPathColavEnv('3d')
+    env.reset(seed=0)
+    before = env.sim.x.copy()
+    with pytest.raises(ValueError, match=message):
+        env.step(action)
+    assert np.array_equal(env.sim.x, before)
+
+
+def test_out_of_range_actions_are_clipped():
+    a, b = QuadPathColavEnv('3d'), QuadPathColavEnv('3d')
+    a.reset(seed=1)
+    b.reset(seed=1)
+    oa = a.step(np.full(4, 5.0, dtype=np.float32))[0]
+    ob = b.step(np.full(4, 1.0, dtype=np.float32))[0]
+    assert np.array_equal(oa['navigation'], ob['navigation'])
+
+
+def test_step_before_reset_and_bad_arguments():
+    with pytest.raises(RuntimeError, match='reset'):
+        QuadPathColavEnv('3d').step(HOVER_ACTION)
+    with pytest.raises(ValueError, match='unknown scenario'):
+        QuadPathColavEnv('5d')
+    with pytest.raises(ValueError, match='render_mode'):
+        QuadPathColavEnv('3d', render_mode='human')
+
+
+def test_render_returns_an_rgb_image():
+    env = QuadPathColavEnv('3d-obstacles', render_mode='rgb_array')
+    env.reset(seed=0)
+    for _ in range(10):
+        env.step(HOVER_ACTION)
+    image = env.render()
+    assert image.ndim == 3 and image.shape[2] == 3 and image.dtype == np.uint8
+    assert image.std() > 0  # not blank

@@ -1,0 +1,57 @@
+"""Evaluation: CLI outputs, determinism, errors."""
+
+import json
+
+import numpy as np
+import pytest
+
+from quad_sim.core.config import SimConfig
+from quad_sim.core.control import BaselineController
+from quad_sim.core.reward import RewardConfig
+from quad_train.cli import main
+from quad_train.evaluate import evaluate
+from quad_train.evaluate import resolve_scenarios
+from quad_train.evaluate import results_table
+
+FAST = SimConfig(reward=RewardConfig(max_steps=400))
+
+
+def test_cli_writes_results_json_markdown_and_figures(tmp_path, capsys):
+    config = tmp_path / 'sim.yaml'
+    config.write_text('reward: {max_steps: 300}\n')
+    code = main(['evaluate', '--controller', 'baseline', '--scenario', '3d', 'vertical',
+                 '--episodes', '3', '--seed', '0', '--out', str(tmp_path / 'out'),
+                 '--config', str(config), '--quiet'])
+    assert code == 0
+    results = json.loads((tmp_path / 'out' / 'results.json').read_text())
+    assert set(results) == {'3d', 'vertical'}
+    for value in results.values():
+        assert {'failure_rate', 'collision_rate', 'median_ape_m', 'success_rate',
+                'episodes'} <= set(value)
+        assert value['episodes'] == 3
+    md = (tmp_path / 'out' / 'results.md').read_text()
+    assert '| 3d | 3 |' in md and '5.78 m' in md  # beside the thesis's 3d median APE
+    for name in ('ape.png', 'trajectories_3d.png', 'trajectories_vertical.png'):
+        assert (tmp_path / 'out' / name).stat().st_size > 10_000
+    assert '| vertical |' in capsys.readouterr().out
+
+
+def test_same_seed_same_table():
+    a = evaluate(BaselineController(), ['3d-obstacles'], episodes=4, seed=2, config=FAST)
+    b = evaluate(BaselineController(), ['3d-obstacles'], episodes=4, seed=2, config=FAST)
+    assert results_table(a, 'x') == results_table(b, 'x')
+    assert np.array_equal(a['3d-obstacles'].ape_mean, b['3d-obstacles'].ape_mean)
+
+
+def test_all_expands_to_nine_scenarios():
+    assert len(resolve_scenarios(['all'])) == 9
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--scenario', '7d'], 'unknown scenario'),
+    (['--controller', 'missing.zip'], 'policy file not found'),
+    (['--controller', 'pid'], 'unknown controller'),
+])
+def test_cli_errors_are_clear(tmp_path, capsys, args, message):
+    assert main(['evaluate', '--episodes', '1', '--out', str(tmp_path), *args]) == 2
+    assert message in capsys.readouterr().err

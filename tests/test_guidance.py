@@ -1,0 +1,64 @@
+"""Guidance signs and values against hand-derived geometry (SPEC §4)."""
+
+import numpy as np
+import pytest
+
+from quad_sim.core import guidance
+from quad_sim.core.path import QPMI
+
+# A straight path north along +x, level.
+NORTH = QPMI(np.array([[0.0, 0, 0], [50.0, 0, 0], [100.0, 0, 0]]))
+
+
+def track(position, velocity, hint=None):
+    position = np.atleast_2d(position).astype(float)
+    hint = np.full(len(position), 50.0) if hint is None else hint
+    return guidance.track(NORTH, position, np.atleast_2d(velocity).astype(float), hint)
+
+
+def test_errors_are_signed_right_and_below():
+    tr = track([[50.0, 2.0, 3.0]], [[1.0, 0, 0]])
+    assert tr.s == pytest.approx([50.0])
+    assert tr.cross_track == pytest.approx([2.0])  # east of a north path: right of it
+    assert tr.vertical_track == pytest.approx([3.0])  # +z is down: below
+    assert tr.progress == pytest.approx([0.5])
+
+
+def test_right_of_path_steers_left_and_below_climbs():
+    tr = track([[50.0, 2.0, 3.0]], [[1.0, 0, 0]])
+    # χ_d = 0 + atan2(-2, Δ) < 0 (left, towards west); the vehicle's course 0 is to the right
+    # of it, so χ_e = ssa(χ - χ_d)/π > 0: the policy should reduce its course.
+    for k, delta in enumerate(guidance.LOOKAHEADS_M):
+        assert tr.course_error[0, k] == pytest.approx(np.arctan2(2.0, delta) / np.pi)
+        climb = np.arctan2(3.0, np.hypot(2.0, delta))
+        assert tr.elevation_error[0, k] == pytest.approx(-climb / np.pi)
+
+
+def test_on_path_and_on_course_gives_zero_errors():
+    tr = track([[30.0, 0.0, 0.0]], [[4.0, 0.0, 0.0]], np.array([30.0]))
+    assert tr.cross_track == pytest.approx([0.0])
+    assert tr.course_error == pytest.approx(np.zeros((1, 3)))
+    assert tr.elevation_error == pytest.approx(np.zeros((1, 3)))
+
+
+def test_serret_frenet_frame_of_a_climbing_path():
+    # Tangent pointing north-east and 30° up.
+    az, el = np.array([np.pi / 4]), np.array([np.pi / 6])
+    tangent = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), -np.sin(el)]).T
+    right = np.array([[-np.sin(az[0]), np.cos(az[0]), 0.0]])
+    down = np.cross(tangent, right)
+    offset = 2.0 * tangent + 3.0 * right - 1.5 * down
+    eps = guidance.serret_frenet_errors(offset, np.zeros((1, 3)), az, el)
+    assert eps[0] == pytest.approx([2.0, 3.0, -1.5])
+
+
+def test_course_and_elevation_of_velocity():
+    chi, ups = guidance.course_and_elevation(np.array([[0.0, 2.0, -2.0]]))
+    assert chi == pytest.approx([np.pi / 2])
+    assert ups == pytest.approx([np.pi / 4])
+
+
+def test_course_error_wraps_across_pi():
+    # Flying south on a north path: |χ_e| is 1 minus the small look-ahead correction.
+    tr = track([[50.0, 0.0, 0.0]], [[-1.0, 1e-9, 0.0]])
+    assert np.abs(tr.course_error[0]) == pytest.approx(np.ones(3), abs=1e-6)
