@@ -34,9 +34,9 @@ def action_to_forces(action: np.ndarray, params: QuadParams = QuadParams()) -> n
     action = np.asarray(action, dtype=float)
     if action.ndim != 2 or action.shape[1] != 4:
         raise ValueError(f'actions must have shape (N, 4), got {action.shape}')
-    bad = ~np.all(np.isfinite(action), axis=1)
-    if bad.any():
-        raise ValueError(f'actions contain NaN or inf for vehicles {np.flatnonzero(bad)}')
+    if not np.isfinite(action).all():
+        bad = np.flatnonzero(~np.isfinite(action).all(axis=1))
+        raise ValueError(f'actions contain NaN or inf for vehicles {bad}')
     half = 0.5 * (params.force_max - params.force_min)
     return params.force_min + half * (np.minimum(np.maximum(action, -1.0), 1.0) + 1.0)
 

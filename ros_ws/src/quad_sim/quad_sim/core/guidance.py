@@ -108,7 +108,10 @@ def track(
         s_hint (ndarray (N,)): the previous closest s, m (0 at the start).
         lookaheads: Δ values, m.
     """
-    s = path.closest(position, s_hint)
+    # One Gauss-Newton iteration per call: seeded by the previous step's s (< 0.3 m behind),
+    # the lag it leaves is about κ d δ / (1 - κ d) for curvature κ, distance d and step δ,
+    # i.e. millimetres near the path and ~0.1 m of s at 15 m off a tight bend.
+    s = path.closest(position, s_hint, iterations=1)
     point, azimuth, elevation_p = path.point_and_direction(s)
     eps = serret_frenet_errors(position, point, azimuth, elevation_p)
     course, elevation = course_and_elevation(velocity_ned)

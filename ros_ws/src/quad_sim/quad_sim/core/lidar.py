@@ -84,13 +84,13 @@ def scan(
         config: grid geometry.
 
     Returns:
-        ndarray (N, n_elevation, n_azimuth): range of each ray, m, in [0, max_range].
+        ndarray (N, n_elevation, n_azimuth) float32: range of each ray, m, in [0, max_range].
     """
     positions = np.asarray(positions, dtype=float)
     n = positions.shape[0]
     centers = np.asarray(centers, dtype=float).reshape(n, -1, 3)
     radii = np.asarray(radii, dtype=float).reshape(n, -1)
-    ranges = np.full((n, config.directions.shape[0]), config.max_range)
+    ranges = np.full((n, config.directions.shape[0]), config.max_range, dtype=np.float32)
     oc = centers - positions[:, None, :]
     dist_sq = np.einsum('nkj,nkj->nk', oc, oc)
     # Only spheres that reach into range can be hit: compact them to the front so the
@@ -102,10 +102,9 @@ def scan(
         return ranges.reshape(n, *config.shape)
     if k < radii.shape[1]:
         order = np.argsort(~visible, axis=1, kind='stable')[:, :k]
-        oc = np.take_along_axis(oc, order[..., None], 1)
-        dist_sq = np.take_along_axis(dist_sq, order, 1)
-        radii = np.take_along_axis(radii, order, 1)
-        visible = np.take_along_axis(visible, order, 1)
+        rows = np.arange(n)[:, None]
+        oc, dist_sq = oc[rows, order], dist_sq[rows, order]
+        radii, visible = radii[rows, order], visible[rows, order]
     # Rotate the spheres into the sensor frame, (Rz(ψ) Ry(θ))ᵀ, instead of rotating every
     # ray: then one (N k, 3) x (3, R) product gives each ray's distance to closest approach.
     cy, sy = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
@@ -115,13 +114,21 @@ def scan(
         (cp * hx - sp * oc[..., 2], cy * oc[..., 1] - sy * oc[..., 0], sp * hx + cp * oc[..., 2]),
         axis=-1,
     )
-    tca = (local.reshape(-1, 3) @ config.directions.T).reshape(n, k, -1)  # (N, k, R)
-    # Outside a sphere a ray hits it iff it points towards it and passes within the radius;
-    # spheres out of view get a negative discriminant everywhere.
-    c = np.where(visible, radii * radii - dist_sq, -np.inf)[..., None]
-    disc = tca * tca + c
-    t = tca - np.sqrt(np.maximum(disc, 0.0))
-    t[(disc < 0.0) | (tca <= 0.0)] = np.inf
+    # float32 here: ranges need no better than µm, and these (N, k, R) arrays are most of a
+    # step's memory traffic. In-place operations keep it to a few passes.
+    dirs = config.directions.T.astype(np.float32)
+    tca = (local.reshape(-1, 3).astype(np.float32) @ dirs).reshape(n, k, -1)  # (N, k, R)
+    # From outside a sphere, a ray hits it iff its distance to closest approach tca reaches
+    # the tangent length sqrt(|oc|² - r²); the hit is at tca - sqrt(tca² - |oc|² + r²).
+    c = (radii * radii - dist_sq).astype(np.float32)
+    tangent = np.where(visible, np.sqrt(np.maximum(-c, 0.0)), np.inf).astype(np.float32)
+    miss = tca < tangent[..., None]
+    t = tca * tca
+    t += c[..., None]
+    np.maximum(t, 0.0, out=t)
+    np.sqrt(t, out=t)
+    np.subtract(tca, t, out=t)
+    np.putmask(t, miss, np.float32(np.inf))
     np.minimum(ranges, t.min(axis=1), out=ranges)
     inside = np.any(visible & (dist_sq <= radii * radii), axis=1)
     ranges[inside] = 0.0
@@ -130,4 +137,5 @@ def scan(
 
 def closeness(ranges: np.ndarray, max_range: float) -> np.ndarray:
     """Closeness ``clip(1 - d / d_max, 0, 1)`` of ranges (any shape); 1 is touching."""
-    return np.clip(1.0 - np.asarray(ranges) / max_range, 0.0, 1.0)
+    # np.minimum/maximum: several times cheaper than np.clip.
+    return np.minimum(np.maximum(1.0 - np.asarray(ranges) / max_range, 0.0), 1.0)

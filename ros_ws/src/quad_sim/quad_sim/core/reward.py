@@ -94,8 +94,10 @@ def reward_terms(
     r_pf = config.path_coef * (course_error**2 + elevation_error**2)
     r_s = -np.sum(np.where(np.abs(rates) > config.rate_threshold, rates * rates, 0.0), axis=-1)
     gap = np.maximum(1.0 - closeness, config.closeness_eps)
-    ratio = weights / (config.closeness_scale * gap * gap)
-    r_ca = -np.sum(ratio * ratio, axis=(-2, -1)) / weights.sum()
+    gap *= gap
+    ratio = (weights / config.closeness_scale).astype(gap.dtype) / gap
+    ratio *= ratio
+    r_ca = -ratio.sum(axis=(-2, -1), dtype=np.float64) / weights.sum()
     r_prog = config.progress_coef * progress_m
     lam = config.path_weight
     total = lam * r_pf + r_s + (1.0 - lam) * r_ca + r_prog

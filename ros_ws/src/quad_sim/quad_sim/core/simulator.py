@@ -98,7 +98,7 @@ class BatchSimulator:
         nav_size = 9 + 2 * len(config.lookaheads) + 2
         self.navigation = np.zeros((n, nav_size), dtype=np.float32)
         self.closeness = np.zeros((n, 1, *config.lidar.shape), dtype=np.float32)
-        self.ranges = np.full((n, *config.lidar.shape), config.lidar.max_range)
+        self.ranges = np.full((n, *config.lidar.shape), config.lidar.max_range, np.float32)
         self.path_end = np.zeros((n, 3))
         k = len(config.lookaheads)
         self.tracking = Tracking(*(np.zeros(n) for _ in range(5)), np.zeros((n, k)),
@@ -189,15 +189,15 @@ class BatchSimulator:
             raise ValueError(
                 f'forces must have shape ({self.num_vehicles}, 4), got {forces.shape}'
             )
-        bad = ~np.all(np.isfinite(forces), axis=1)
-        if bad.any():
-            raise ValueError(f'non-finite rotor forces for vehicles {np.flatnonzero(bad)}')
+        if not np.isfinite(forces).all():
+            bad = np.flatnonzero(~np.isfinite(forces).all(axis=1))
+            raise ValueError(f'non-finite rotor forces for vehicles {bad}')
         cfg = self.config
-        s_before = self.tracking.s.copy()
+        s_before = self.tracking.s
         self.x = dynamics.step(self.x, forces, cfg.params, cfg.model)
-        bad = ~np.all(np.isfinite(self.x), axis=1)
-        if bad.any():
-            raise FloatingPointError(f'non-finite state for vehicles {np.flatnonzero(bad)}')
+        if not np.isfinite(self.x).all():
+            bad = np.flatnonzero(~np.isfinite(self.x).all(axis=1))
+            raise FloatingPointError(f'non-finite state for vehicles {bad}')
         self._sense(slice(None))
         tr = self.tracking
         terms = reward_terms(
@@ -212,14 +212,17 @@ class BatchSimulator:
         reward = terms.pop('total')
         self.total_reward += reward
         self.steps += 1
-        to_end = np.linalg.norm(self.x[:, dynamics.POSITION] - self.path_end, axis=1)
-        at_end = to_end <= cfg.reward.end_radius
+        to_end = self.x[:, dynamics.POSITION] - self.path_end
+        at_end = np.sum(to_end * to_end, axis=1) <= cfg.reward.end_radius**2
         past_end = (tr.s >= self.paths.length - 1e-9) & (tr.along_track > 0.0)
-        reason = np.full(self.num_vehicles, EndReason.NONE, dtype=np.int8)
-        reason[self.steps >= cfg.reward.max_steps] = EndReason.TIME_LIMIT
-        reason[self.total_reward < cfg.reward.min_total] = EndReason.REWARD_BELOW_MIN
-        reason[at_end | past_end] = EndReason.REACHED_END
-        reason[self.collided] = EndReason.COLLISION
-        truncated = reason == EndReason.TIME_LIMIT
-        terminated = (reason != EndReason.NONE) & ~truncated
+        reached = at_end | past_end
+        below = self.total_reward < cfg.reward.min_total
+        terminated = self.collided | reached | below
+        truncated = ~terminated & (self.steps >= cfg.reward.max_steps)
+        reason = np.select(
+            [self.collided, reached, below, truncated],
+            [EndReason.COLLISION, EndReason.REACHED_END, EndReason.REWARD_BELOW_MIN,
+             EndReason.TIME_LIMIT],
+            EndReason.NONE,
+        ).astype(np.int8)
         return StepResult(reward, terms, terminated, truncated, reason)
