@@ -42,3 +42,29 @@ def test_baseline_flies_obstacle_free_scenarios(scenario):
     assert result.metrics['failure_rate'] == 0.0
     assert result.metrics['median_ape_m'] < 1.0
     assert set(result.end_reasons) == {'reached_end'}
+
+
+def test_rate_command_zero_is_hover_at_rest():
+    from quad_sim.core.control import RateCommand
+    from quad_sim.core.control import rate_command_to_forces
+
+    forces = rate_command_to_forces(np.zeros((1, 4)), np.zeros((1, 3)), RateCommand(), P)
+    assert forces == pytest.approx(np.full((1, 4), P.hover_force))
+    # Full positive roll command at rest: a positive roll moment, collective unchanged.
+    forces = rate_command_to_forces(np.array([[0.0, 1.0, 0.0, 0.0]]), np.zeros((1, 3)),
+                                    RateCommand(), P)
+    thrust, roll, pitch, yaw = P.allocation @ forces[0]
+    assert thrust == pytest.approx(-P.mass * P.gravity)
+    assert roll == pytest.approx(P.inertia[0] * 25.0 * 3.0)
+    assert pitch == pytest.approx(0.0) and yaw == pytest.approx(0.0)
+
+
+@pytest.mark.expensive
+def test_baseline_flies_3d_through_the_rate_command_action():
+    from quad_sim.core.config import SimConfig
+
+    config = SimConfig(action='rate_command')
+    ctl = BaselineController(P, action='rate_command')
+    result = run_episodes(ctl, '3d', episodes=20, seed=0, config=config)
+    assert result.metrics['failure_rate'] == 0.0
+    assert result.metrics['median_ape_m'] < 1.0

@@ -108,7 +108,8 @@ def load_controller(name: str, config: SimConfig | None = None) -> Controller:
     policy ``.zip``."""
     config = config if config is not None else SimConfig()
     if name == 'baseline':
-        return BaselineController(config.params)
+        return BaselineController(config.params, action=config.action,
+                                  rate_command=config.rate_command)
     if name == 'default':
         for folder in policy_dirs():
             if (folder / 'default' / 'model.zip').is_file():

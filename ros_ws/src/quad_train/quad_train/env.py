@@ -8,7 +8,6 @@ import gymnasium as gym
 import numpy as np
 
 from quad_sim.core.config import SimConfig
-from quad_sim.core.control import action_to_forces
 from quad_sim.core.scenarios import Scenario
 from quad_sim.core.scenarios import ScenarioSpec
 from quad_sim.core.scenarios import get_scenario
@@ -128,7 +127,7 @@ class QuadPathColavEnv(gym.Env):
         action = np.asarray(action)
         if action.shape != (4,):
             raise ValueError(f'action must have shape (4,), got {action.shape}')
-        result = self.sim.step(action_to_forces(action[None, :], self.config.params))
+        result = self.sim.step_actions(action[None, :])
         self._trajectory.append(self.sim.x[0, :3].copy())
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
         if terminated or truncated:

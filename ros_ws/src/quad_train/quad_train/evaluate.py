@@ -16,7 +16,6 @@ from gymnasium.utils import seeding
 
 from quad_sim.core import metrics
 from quad_sim.core.config import SimConfig
-from quad_sim.core.control import action_to_forces
 from quad_sim.core.scenarios import BUILTIN
 from quad_sim.core.scenarios import TRAINING
 from quad_sim.core.scenarios import UNSEEN
@@ -99,7 +98,7 @@ def run_episodes(
         actions, _ = controller.predict(
             {'navigation': sim.navigation, 'lidar': sim.closeness}, deterministic=True
         )
-        result = sim.step(action_to_forces(actions, config.params))
+        result = sim.step_actions(actions)
         positions[t + 1] = sim.x[:, :3]
         errors[t] = np.hypot(sim.tracking.cross_track, sim.tracking.vertical_track)
         running_log[t] = running

@@ -21,7 +21,6 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from quad_sim.core.config import SimConfig
-from quad_sim.core.control import action_to_forces
 from quad_sim.core.scenarios import ScenarioSpec
 from quad_sim.core.scenarios import get_scenario
 from quad_sim.core.simulator import BatchSimulator
@@ -92,7 +91,7 @@ class QuadVecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError('call step_async() before step_wait()')
-        result = self.sim.step(action_to_forces(self._actions, self.config.params))
+        result = self.sim.step_actions(self._actions)
         self._actions = None
         obs = spaces.observation(self.sim, slice(None))
         dones = result.terminated | result.truncated

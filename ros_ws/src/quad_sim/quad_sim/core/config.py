@@ -13,10 +13,12 @@ import typing
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+from typing import Literal
 
 import numpy as np
 import yaml
 
+from quad_sim.core.control import RateCommand
 from quad_sim.core.dynamics import Model
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.guidance import LOOKAHEADS_M
@@ -115,6 +117,11 @@ class SimConfig:
     """Reward weights and episode limits."""
     lookaheads: tuple[float, ...] = LOOKAHEADS_M
     """Look-ahead distances Δ of the observation, m."""
+    action: Literal['rotor_forces', 'rate_command'] = 'rotor_forces'
+    """What actions mean: the thesis's four rotor forces, or collective thrust and body
+    rates through the baseline's inner loops (:class:`RateCommand`)."""
+    rate_command: RateCommand = RateCommand()
+    """Scaling of ``rate_command`` actions."""
 
     def __post_init__(self) -> None:
         if self.model not in ('rigid_body', 'thesis'):

@@ -31,14 +31,44 @@ def action_to_forces(action: np.ndarray, params: QuadParams = QuadParams()) -> n
     Raises:
         ValueError: a shape other than (N, 4), or NaN/inf (names the rows).
     """
+    half = 0.5 * (params.force_max - params.force_min)
+    return params.force_min + half * (_checked(action) + 1.0)
+
+
+@dataclass(frozen=True)
+class RateCommand:
+    """The higher-level action the thesis proposes (§4.4): collective thrust and body rates.
+
+    Action ``a`` in [-1, 1]⁴: ``a[0]`` sets the collective lift to ``m g (1 + a[0])``
+    (0 to 2 g), ``a[1:]`` the body-rate targets ``a[1:] * max_rates``; a rate loop and mixing
+    through the inverse of B (the baseline's inner loops) turn them into rotor forces.
+    """
+
+    max_rates: tuple[float, float, float] = (3.0, 3.0, 2.0)
+    """Body-rate targets at |a| = 1, rad/s."""
+    rate_gain: float = 25.0
+    """Rate loop, 1/s."""
+
+
+def rate_command_to_forces(
+    action: np.ndarray, rates: np.ndarray, command: RateCommand, params: QuadParams
+) -> np.ndarray:
+    """Rotor forces (N, 4) for rate-command actions (N, 4) at current body rates (N, 3)."""
+    action = _checked(action)
+    lift = params.mass * params.gravity * (1.0 + action[:, 0])
+    targets = action[:, 1:] * np.asarray(command.max_rates)
+    return mix(-lift, rate_control(rates, targets, command.rate_gain, params), params)
+
+
+def _checked(action: np.ndarray) -> np.ndarray:
+    """``action`` as (N, 4) floats in [-1, 1]; raises on a bad shape or NaN/inf."""
     action = np.asarray(action, dtype=float)
     if action.ndim != 2 or action.shape[1] != 4:
         raise ValueError(f'actions must have shape (N, 4), got {action.shape}')
     if not np.isfinite(action).all():
         bad = np.flatnonzero(~np.isfinite(action).all(axis=1))
         raise ValueError(f'actions contain NaN or inf for vehicles {bad}')
-    half = 0.5 * (params.force_max - params.force_min)
-    return params.force_min + half * (np.minimum(np.maximum(action, -1.0), 1.0) + 1.0)
+    return np.minimum(np.maximum(action, -1.0), 1.0)
 
 
 def forces_to_action(forces: np.ndarray, params: QuadParams = QuadParams()) -> np.ndarray:
@@ -102,20 +132,35 @@ class BaselineController:
     Args:
         params: the vehicle (the same as the simulator's).
         gains: tuning.
+        action: the action space to answer in: ``'rotor_forces'`` (the rate loop and mixing
+            run here) or ``'rate_command'`` (collective and rate targets, scaled by
+            ``rate_command``; the simulator's inner loop runs them).
+        rate_command: scaling of ``rate_command`` actions.
 
     ``predict`` follows SB3's ``BasePolicy.predict``, so the evaluation and the twin can fly
     this controller or a trained policy alike.
     """
 
-    def __init__(self, params: QuadParams = QuadParams(), gains: BaselineGains = BaselineGains()):
+    def __init__(
+        self,
+        params: QuadParams = QuadParams(),
+        gains: BaselineGains = BaselineGains(),
+        action: str = 'rotor_forces',
+        rate_command: RateCommand = RateCommand(),
+    ) -> None:
+        if action not in ('rotor_forces', 'rate_command'):
+            raise ValueError(f"action must be 'rotor_forces' or 'rate_command', got {action!r}")
         self.params = params
         self.gains = gains
+        self.action = action
+        self.rate_command = rate_command
         tag = f'{gains.lookahead:g}'
         self._chi = NAVIGATION_INDEX[f'chi_e_{tag}']
         self._ups = NAVIGATION_INDEX[f'upsilon_e_{tag}']
 
-    def forces(self, navigation: np.ndarray) -> np.ndarray:
-        """Rotor forces (N, 4) for navigation observations (N, 17)."""
+    def commands(self, navigation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Collective body z force (N,) (negative lifts) and body-rate targets (N, 3) for
+        navigation observations (N, 17)."""
         nav = np.asarray(navigation, dtype=float)
         g, p = self.gains, self.params
         rotation = frames.euler_to_matrix(nav[:, EULER])
@@ -141,9 +186,15 @@ class BaselineController:
         desired = np.stack((frames.cross(b2, b3), b2, b3), axis=-1)
         targets = np.clip(attitude_rate_targets(rotation, desired, g.attitude_gain),
                           -g.max_rate, g.max_rate)
-        moments = rate_control(nav[:, 3:6], targets, g.rate_gain, p)
         thrust = p.mass * np.einsum('ni,ni->n', force, rotation[:, :, 2])
-        return mix(thrust, moments, p)
+        return thrust, targets
+
+    def forces(self, navigation: np.ndarray) -> np.ndarray:
+        """Rotor forces (N, 4) for navigation observations (N, 17)."""
+        thrust, targets = self.commands(navigation)
+        rates = np.asarray(navigation, dtype=float)[:, 3:6]
+        return mix(thrust, rate_control(rates, targets, self.gains.rate_gain, self.params),
+                   self.params)
 
     def predict(
         self,
@@ -153,7 +204,15 @@ class BaselineController:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, None]:
         """Actions in [-1, 1] for an observation dict (batched (N, 17) or single (17,))."""
-        nav = np.asarray(observation['navigation'])
-        single = nav.ndim == 1
-        action = forces_to_action(self.forces(np.atleast_2d(nav)), self.params)
+        nav = np.atleast_2d(np.asarray(observation['navigation']))
+        if self.action == 'rate_command':
+            thrust, targets = self.commands(nav)
+            weight = self.params.mass * self.params.gravity
+            action = np.concatenate(
+                ((-thrust / weight - 1.0)[:, None],
+                 targets / np.asarray(self.rate_command.max_rates)), axis=-1
+            ).clip(-1.0, 1.0)
+        else:
+            action = forces_to_action(self.forces(nav), self.params)
+        single = np.ndim(observation['navigation']) == 1
         return (action[0] if single else action).astype(np.float32), None

@@ -26,6 +26,8 @@ from quad_sim.core import dynamics
 from quad_sim.core import frames
 from quad_sim.core import lidar
 from quad_sim.core.config import SimConfig
+from quad_sim.core.control import action_to_forces
+from quad_sim.core.control import rate_command_to_forces
 from quad_sim.core.guidance import Tracking
 from quad_sim.core.guidance import track
 from quad_sim.core.observation import navigation
@@ -60,6 +62,14 @@ class StepResult:
     truncated: np.ndarray
     reason: np.ndarray
     """:class:`EndReason` values."""
+
+
+def actions_to_forces(actions: np.ndarray, rates: np.ndarray, config: SimConfig) -> np.ndarray:
+    """Rotor forces (N, 4) of policy actions (N, 4) in [-1, 1], as ``config.action`` says;
+    ``rates`` (N, 3) are the current body rates (used by ``rate_command``)."""
+    if config.action == 'rate_command':
+        return rate_command_to_forces(actions, rates, config.rate_command, config.params)
+    return action_to_forces(actions, config.params)
 
 
 class BatchSimulator:
@@ -174,6 +184,11 @@ class BatchSimulator:
         gap_sq = np.sum((centers - pos[:, None, :]) ** 2, axis=-1)
         limit = radii + self.config.reward.safety_radius
         self.collided[rows] = np.any((gap_sq <= limit * limit) & (radii > 0), axis=1)
+
+    def step_actions(self, actions: np.ndarray) -> StepResult:
+        """:meth:`step` with policy actions (N, 4) in [-1, 1] (see :func:`actions_to_forces`)."""
+        rates = self.x[:, dynamics.ANGULAR_VELOCITY]
+        return self.step(actions_to_forces(actions, rates, self.config))
 
     def step(self, forces: np.ndarray) -> StepResult:
         """Apply rotor forces (N, 4), N, for one step and evaluate the new state.
