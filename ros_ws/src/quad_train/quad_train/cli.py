@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from collections.abc import Sequence
@@ -26,6 +27,47 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from quad_train.train import TrainConfig
+    from quad_train.train import train
+
+    if args.resume and args.preset is None:
+        run_dir = Path(args.resume).resolve().parent.parent
+        config = TrainConfig.load(run_dir / 'config.yaml')
+        out = Path(args.out) if args.out else run_dir
+    else:
+        config = TrainConfig.load(args.preset or 'fast')
+        out = None if args.out is None else Path(args.out)
+    overrides = {k: v for k, v in (('seed', args.seed), ('n_envs', args.n_envs)) if v is not None}
+    if overrides:
+        config = dataclasses.replace(config, **overrides)
+    if args.total_steps is not None:
+        config = _truncated(config, args.total_steps)
+    if out is None:
+        scenario = config.stages[-1].scenarios[-1]
+        out = Path('runs') / f'{scenario}__{config.name}__{config.seed}__{time.strftime("%Y%m%d-%H%M%S")}'
+    print(f'training {config.name}: {config.total_steps:,} steps in {len(config.stages)} '
+          f'stage(s), {config.n_envs} envs; run folder {out}', file=sys.stderr)
+    final = train(config, out, resume=args.resume, progress=not args.quiet)
+    print(f'saved {final}')
+    return 0
+
+
+def _truncated(config, total: int):
+    """The curriculum cut (or the last stage stretched) to ``total`` steps."""
+    stages, left = [], total
+    for stage in config.stages:
+        if left <= 0:
+            break
+        stages.append(dataclasses.replace(stage, steps=min(stage.steps, left)))
+        left -= stages[-1].steps
+    if left > 0:
+        stages[-1] = dataclasses.replace(stages[-1], steps=stages[-1].steps + left)
+    return dataclasses.replace(config, stages=tuple(stages))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='quad_train', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True)
@@ -40,6 +82,17 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument('--out', default='runs/evaluate', help='output folder')
     ev.add_argument('--quiet', action='store_true', help='no progress output')
     ev.set_defaults(func=_evaluate)
+    tr = sub.add_parser('train', help='train PPO through a curriculum (checkpoints, resume)')
+    tr.add_argument('--preset', default=None,
+                    help="'fast' (default), 'thesis' or a TrainConfig YAML file")
+    tr.add_argument('--out', default=None, help='run folder (default runs/<name>)')
+    tr.add_argument('--resume', default=None, help='a checkpoint .zip of a run to continue')
+    tr.add_argument('--total-steps', type=int, default=None,
+                    help='cut the curriculum to this many steps (a short run)')
+    tr.add_argument('--seed', type=int, default=None, help='override the preset seed')
+    tr.add_argument('--n-envs', type=int, default=None, help='override the vehicles per step')
+    tr.add_argument('--quiet', action='store_true', help='no progress lines')
+    tr.set_defaults(func=_train)
     return parser
 
 

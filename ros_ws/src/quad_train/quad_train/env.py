@@ -59,7 +59,8 @@ class QuadPathColavEnv(gym.Env):
     - ``r_pf = -6 (χ_e² + υ_e²)`` at Δ = 3 m: path following (``info['reward_path']``);
     - ``r_s = -Σ ω_i²`` over body rates above 4π rad/s: smoothness (``reward_smooth``);
     - ``r_ca``: closeness-weighted collision-avoidance penalty (``reward_collision``);
-    - ``r_prog = c_prog Δs``: progress, 0 in the thesis config (``reward_progress``).
+    - ``r_prog = c_prog Δs``: progress, 0 in the thesis config (``reward_progress``);
+    - a one-off crash penalty on collision, 0 in the thesis config (``reward_crash``).
 
     ## Starting State
     At rest and level at the path start plus a random offset (uniform length in the

@@ -9,6 +9,9 @@ Per step ``r = λ r_pf + r_s + (1 - λ) r_ca + r_prog`` with
   favour rays ahead and level;
 - progress ``r_prog = c_prog Δs`` (metres of path gained this step): not in the thesis, 0 by
   default; the thesis reward has no incentive to move along the path at all.
+
+and, not in the thesis either (0 by default), a one-off ``crash_penalty`` on the step of a
+collision: with a reward that is negative at every step, ending early is otherwise cheap.
 """
 
 from __future__ import annotations
@@ -38,6 +41,8 @@ class RewardConfig:
     """ε_c: floor of 1 - c in r_ca."""
     progress_coef: float = 0.0
     """c_prog: reward per metre of path progress (0 = thesis)."""
+    crash_penalty: float = 0.0
+    """Reward added once on the step of a collision (0 = thesis)."""
     min_total: float = -2000.0
     """r_min: the episode ends when the summed reward falls below it."""
     max_steps: int = 10000

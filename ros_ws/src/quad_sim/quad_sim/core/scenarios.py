@@ -191,6 +191,26 @@ class ScenarioSpec:
         return Scenario(self.name, waypoints, centers, radii, waypoints[0] + offset, yaw)
 
 
+@dataclass(frozen=True)
+class ScenarioMix:
+    """Episodes drawn from several specs: each episode picks one with the given weights (a
+    continuous curriculum mixes easy and hard layouts)."""
+
+    name: str
+    specs: tuple[ScenarioSpec, ...]
+    weights: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.specs) != len(self.weights) or not self.specs:
+            raise ValueError(f'mix {self.name!r}: give one weight per scenario')
+        if min(self.weights) < 0 or sum(self.weights) <= 0:
+            raise ValueError(f'mix {self.name!r}: weights must be >= 0 with a positive sum')
+
+    def sample(self, rng: np.random.Generator) -> Scenario:
+        p = np.asarray(self.weights, dtype=float)
+        return self.specs[rng.choice(len(self.specs), p=p / p.sum())].sample(rng)
+
+
 def _check_range(
     name: str, value: tuple[float, float], bounds: tuple[float, float] = (-180.0, 180.0)
 ) -> None:
@@ -260,9 +280,11 @@ TRAINING: tuple[str, ...] = ('simple-1d', '1d', '2d', '3d', '3d-obstacles')
 UNSEEN: tuple[str, ...] = ('sphere', 'dead-end', 'vertical', 'horizontal')
 
 
-def get_scenario(name_or_file: str | Path | ScenarioSpec) -> ScenarioSpec:
+def get_scenario(
+    name_or_file: str | Path | ScenarioSpec | ScenarioMix,
+) -> ScenarioSpec | ScenarioMix:
     """A built-in scenario by name, or one loaded from a ``.yaml``/``.yml`` file."""
-    if isinstance(name_or_file, ScenarioSpec):
+    if isinstance(name_or_file, (ScenarioSpec, ScenarioMix)):
         return name_or_file
     key = str(name_or_file)
     if key in BUILTIN:

@@ -57,7 +57,7 @@ class StepResult:
 
     reward: np.ndarray
     terms: dict[str, np.ndarray]
-    """Unweighted reward terms ``path``, ``smooth``, ``collision``, ``progress``."""
+    """Unweighted reward terms ``path``, ``smooth``, ``collision``, ``progress``, ``crash``."""
     terminated: np.ndarray
     truncated: np.ndarray
     reason: np.ndarray
@@ -224,7 +224,8 @@ class BatchSimulator:
             cfg.reward,
             self._weights,
         )
-        reward = terms.pop('total')
+        terms['crash'] = np.where(self.collided, cfg.reward.crash_penalty, 0.0)
+        reward = terms.pop('total') + terms['crash']
         self.total_reward += reward
         self.steps += 1
         to_end = self.x[:, dynamics.POSITION] - self.path_end

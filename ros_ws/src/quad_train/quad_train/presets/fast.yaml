@@ -1,0 +1,27 @@
+# The project's own recipe for this 2-core machine: collective thrust + body rates through
+# the baseline's inner loop (the thesis's own suggestion, §4.4), a progress reward and a crash
+# penalty, path following first and then obstacles mixed in, large PPO batches and an MLP on
+# the navigation vector plus the flattened closeness grid.
+name: fast
+seed: 0
+n_envs: 64
+stages:
+  - {scenarios: [2d, 3d], steps: 3000000}
+  - {scenarios: [3d, 3d-obstacles], weights: [0.3, 0.7], steps: 27000000}
+sim:
+  action: rate_command
+  reward: {progress_coef: 1.0, crash_penalty: -50.0}
+policy: {extractor: flat, pi: [256, 128, 64], vf: [256, 128, 64], activation: tanh}
+ppo:
+  n_steps: 256
+  learning_rate: 0.0003
+  batch_size: 1024
+  gae_lambda: 0.95
+  gamma: 0.995
+  n_epochs: 4
+  clip_range: 0.2
+  ent_coef: 0.0
+normalize_obs: true
+normalize_reward: true
+checkpoint_every: 2000000
+torch_threads: 1

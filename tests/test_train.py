@@ -1,0 +1,97 @@
+"""Training: the thesis network exactly, and a tiny run that saves, resumes and loads."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from quad_train.controllers import PolicyController
+from quad_train.train import PPOConfig
+from quad_train.train import Stage
+from quad_train.train import TrainConfig
+from quad_train.train import build_model
+from quad_train.train import train
+
+
+def test_thesis_preset_is_spec_section_9():
+    config = TrainConfig.load('thesis')
+    assert config == TrainConfig()  # the dataclass defaults are the thesis's too
+    assert config.total_steps == 150_000_000
+    assert [s.scenarios for s in config.stages] == [
+        ('simple-1d',), ('1d',), ('2d',), ('3d',), ('3d-obstacles',)]
+    assert config.ppo == PPOConfig(n_steps=1024, learning_rate=2.5e-4, batch_size=64,
+                                   gae_lambda=0.95, gamma=0.99, n_epochs=4, clip_range=0.2,
+                                   ent_coef=0.001)
+    assert config.n_envs == 16 and config.sim.action == 'rotor_forces'
+
+
+def test_thesis_preset_builds_the_thesis_network(tmp_path):
+    config = dataclasses.replace(TrainConfig.load('thesis'), n_envs=2)
+    model = build_model(config, tmp_path, None)
+    policy = model.policy
+    convs = [m for m in policy.features_extractor.cnn if isinstance(m, torch.nn.Conv2d)]
+    assert [tuple(c.weight.shape) for c in convs] == [(3, 1, 5, 5), (3, 3, 5, 5), (1, 3, 5, 5)]
+    assert [c.stride for c in convs] == [(1, 1), (2, 2), (2, 2)]
+    assert all(c.padding == (2, 2) and c.padding_mode == 'circular' for c in convs)
+    assert policy.features_extractor.features_dim == 17 + 16
+    linears = lambda net: [tuple(m.weight.shape) for m in net if isinstance(m, torch.nn.Linear)]
+    assert linears(policy.mlp_extractor.policy_net) == [(128, 33), (64, 128), (32, 64)]
+    assert linears(policy.mlp_extractor.value_net) == [(128, 33), (64, 128), (32, 64)]
+    assert tuple(policy.action_net.weight.shape) == (4, 32)
+    # Hand count: CNN 78 + 228 + 76 + 272 = 654; each head 4352 + 8256 + 2080 = 14688;
+    # action 132, value 33, log-std 4.
+    assert sum(p.numel() for p in policy.parameters()) == 654 + 2 * 14688 + 132 + 33 + 4
+    # Circular padding: a grid rolled by whole columns gives rolled CNN features.
+    grid = torch.rand(1, 1, 15, 15)
+    out = policy.features_extractor.cnn[:1](grid)
+    rolled = policy.features_extractor.cnn[:1](torch.roll(grid, 3, dims=3))
+    assert torch.allclose(torch.roll(out, 3, dims=3), rolled, atol=1e-6)
+
+
+def tiny_config():
+    fast = TrainConfig.load('fast')
+    return dataclasses.replace(
+        fast, n_envs=4, checkpoint_every=256,
+        stages=(Stage(('3d',), 256), Stage(('3d', '3d-obstacles'), 256)),
+        ppo=dataclasses.replace(fast.ppo, n_steps=64, batch_size=64, n_epochs=1),
+    )
+
+
+def test_tiny_run_saves_resumes_and_loads(tmp_path):
+    config = tiny_config()
+    final = train(config, tmp_path / 'run', progress=False)
+    run = tmp_path / 'run'
+    assert final == run / 'model.zip' and (run / 'model_vecnormalize.pkl').is_file()
+    assert (run / 'checkpoints' / 'step_000000256.zip').is_file()
+    assert (run / 'checkpoints' / 'step_000000256_vecnormalize.pkl').is_file()
+    meta = json.loads((run / 'metadata.json').read_text())
+    assert meta['steps'] == 512 and meta['seed'] == 0 and meta['machine']['cpus'] >= 1
+    assert TrainConfig.load(run / 'config.yaml') == config  # the saved config round-trips
+    # Resume from the first checkpoint and finish the curriculum.
+    again = train(config, tmp_path / 'resumed', resume=run / 'checkpoints' / 'step_000000256.zip',
+                  progress=False)
+    assert json.loads((tmp_path / 'resumed' / 'metadata.json').read_text())['steps'] == 512
+    controller = PolicyController(again)
+    assert controller.obs_rms is not None
+    obs = {'navigation': np.zeros((3, 17), np.float32),
+           'lidar': np.zeros((3, 1, 15, 15), np.float32)}
+    actions, _ = controller.predict(obs)
+    assert actions.shape == (3, 4) and np.all(np.abs(actions) <= 1.0)
+
+
+def test_stage_lookup_and_bad_configs():
+    config = tiny_config()
+    assert [config.stage_at(s) for s in (0, 255, 256, 511, 10_000)] == [0, 0, 1, 1, 1]
+    with pytest.raises(ValueError, match='multiple of batch_size'):
+        dataclasses.replace(config, ppo=dataclasses.replace(config.ppo, batch_size=100))
+    with pytest.raises(ValueError, match='unknown preset'):
+        TrainConfig.load('fastest')
+
+
+def test_corrupt_policy_file_is_a_clear_error(tmp_path):
+    bad = tmp_path / 'model.zip'
+    bad.write_bytes(b'not a zip')
+    with pytest.raises(ValueError, match='cannot load policy'):
+        PolicyController(bad)
