@@ -21,8 +21,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from quad_sim.core import dynamics
+from quad_sim.core import frames
 from quad_sim.core.guidance import LOOKAHEADS_M
 from quad_sim.core.guidance import Tracking
+from quad_sim.core.guidance import track
+from quad_sim.core.lidar import closeness
+from quad_sim.core.path import QPMI
 
 
 def navigation_fields(lookaheads: tuple[float, ...] = LOOKAHEADS_M) -> tuple[str, ...]:
@@ -55,3 +60,23 @@ def navigation(nu: np.ndarray, euler: np.ndarray, tracking: Tracking) -> np.ndar
         ),
         axis=-1,
     ).astype(np.float32)
+
+
+def observe(
+    path: QPMI,
+    x: np.ndarray,
+    s_hint: np.ndarray,
+    ranges: np.ndarray,
+    lookaheads: tuple[float, ...],
+    max_range: float,
+) -> tuple[Tracking, np.ndarray, np.ndarray]:
+    """The observation of N packed states ``x`` (N, 13), given the previous closest s
+    ``s_hint`` (N,) and the LIDAR ranges (N, H, W): (tracking, navigation (N, 17),
+    closeness (N, 1, H, W) float32). The simulator and the ROS policy node both call this, so
+    a policy sees the same numbers in training and on the twin."""
+    quat = x[:, dynamics.QUATERNION]
+    velocity_ned = frames.rotate(quat, x[:, dynamics.VELOCITY])
+    tracking = track(path, x[:, dynamics.POSITION], velocity_ned, s_hint, lookaheads)
+    nav = navigation(x[:, dynamics.VELOCITY.start:], frames.quat_to_euler(quat), tracking)
+    grid = closeness(ranges, max_range).astype(np.float32)[:, None]
+    return tracking, nav, grid

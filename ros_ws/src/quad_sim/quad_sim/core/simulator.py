@@ -29,8 +29,7 @@ from quad_sim.core.config import SimConfig
 from quad_sim.core.control import action_to_forces
 from quad_sim.core.control import rate_command_to_forces
 from quad_sim.core.guidance import Tracking
-from quad_sim.core.guidance import track
-from quad_sim.core.observation import navigation
+from quad_sim.core.observation import observe
 from quad_sim.core.path import QPMI
 from quad_sim.core.reward import ray_weights
 from quad_sim.core.reward import reward_terms
@@ -154,33 +153,25 @@ class BatchSimulator:
         self._sense(rows)
 
     def _sense(self, rows: np.ndarray | slice) -> None:
-        """Track, scan and observe ``rows``; updates the stored sensing in place."""
+        """Scan, track and observe ``rows``; updates the stored sensing in place."""
         x = self.x[rows]
-        quat = x[:, dynamics.QUATERNION]
         pos = x[:, dynamics.POSITION]
         full = isinstance(rows, slice)
-        paths = self.paths if full else self.paths.take(rows)
-        tracking = track(
-            paths,
-            pos,
-            frames.rotate(quat, x[:, dynamics.VELOCITY]),
-            self.tracking.s[rows],
-            self.config.lookaheads,
-        )
-        euler = frames.quat_to_euler(quat)
-        ranges = lidar.scan(
-            pos, euler[:, 2], euler[:, 1], self.centers[rows], self.radii[rows],
-            self.config.lidar,
+        euler = frames.quat_to_euler(x[:, dynamics.QUATERNION])
+        centers, radii = self.centers[rows], self.radii[rows]
+        ranges = lidar.scan(pos, euler[:, 2], euler[:, 1], centers, radii, self.config.lidar)
+        tracking, nav, grid = observe(
+            self.paths if full else self.paths.take(rows), x, self.tracking.s[rows], ranges,
+            self.config.lookaheads, self.config.lidar.max_range,
         )
         self.ranges[rows] = ranges
-        self.closeness[rows, 0] = lidar.closeness(ranges, self.config.lidar.max_range)
-        self.navigation[rows] = navigation(x[:, dynamics.VELOCITY.start:], euler, tracking)
+        self.closeness[rows] = grid
+        self.navigation[rows] = nav
         if full:
             self.tracking = tracking
         else:
             for name, value in vars(tracking).items():
                 getattr(self.tracking, name)[rows] = value
-        centers, radii = self.centers[rows], self.radii[rows]
         gap_sq = np.sum((centers - pos[:, None, :]) ** 2, axis=-1)
         limit = radii + self.config.reward.safety_radius
         self.collided[rows] = np.any((gap_sq <= limit * limit) & (radii > 0), axis=1)

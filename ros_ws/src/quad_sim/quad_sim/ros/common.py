@@ -1,0 +1,82 @@
+"""What every twin node shares: topic names, QoS, parameters and the Jazzy ``main()``."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
+from rclpy.qos import HistoryPolicy
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
+
+from quad_sim.core.config import SimConfig
+
+# Relative names, so a namespace or remapping moves the whole twin.
+ODOM = 'odom'
+COMMAND = 'cmd/rotor_forces'
+SCAN = 'scan'
+PATH = 'path'
+OBSTACLES = 'obstacles'
+START = 'start_pose'
+STATUS = 'episode/status'
+RESET = 'reset'
+NEXT_EPISODE = 'next_episode'
+
+# The scenario is published once per episode and must reach late joiners (the recorder, a
+# node restarted mid-run): reliable, transient local, the latest only.
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     history=HistoryPolicy.KEEP_LAST)
+# Per-step streams are reliable in both modes: in lockstep one lost message stalls the loop,
+# and the recorder must see every step; on loopback at 100 Hz reliability costs nothing.
+STREAM = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+
+MODES = ('lockstep', 'realtime')
+
+
+def declare(node: Node, name: str, default: Any, description: str, read_only: bool = True):
+    """Declare one parameter with a description and return its value."""
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    return node.declare_parameter(name, default, descriptor).value
+
+
+def sim_config(node: Node) -> SimConfig:
+    """The ``config`` parameter: a SimConfig YAML file ('' = the thesis defaults), the same
+    file the trainer takes, so the twin and the training cannot drift apart."""
+    file = declare(node, 'config', '', 'SimConfig YAML file (empty: thesis defaults)')
+    return SimConfig.from_yaml(file) if file else SimConfig()
+
+
+def check_choice(name: str, value: str, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise ValueError(f'parameter {name} must be one of {choices}, got {value!r}')
+    return value
+
+
+def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Spin a node the Jazzy way; a bad parameter is a clear error and exit code 2."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, FileNotFoundError) as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

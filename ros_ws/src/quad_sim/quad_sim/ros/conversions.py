@@ -1,0 +1,282 @@
+"""Messages <-> NumPy for the twin: every node's parsing and building lives here.
+
+Frames: topics are in ENU ``map`` with the body FLU ``base_link`` (REP 103/105); the core works
+in NED/FRD, and :mod:`quad_sim.core.frames` is the only place that converts.
+
+| topic | type | content |
+|---|---|---|
+| ``odom`` | nav_msgs/Odometry | pose in ``map`` (ENU), twist in ``base_link`` (FLU) |
+| ``cmd/rotor_forces`` | sensor_msgs/JointState | ``effort`` = [F1..F4] in N, the model's sign: a rotor force acts along +z FRD, so *lift is negative* (hover -1.226 N); the stamp is that of the state it answers |
+| ``scan`` | sensor_msgs/PointCloud2 | organised 15 x 15 (rows elevation -90° to 90°, columns azimuth -168° to 168°), fields x, y, z (ENU ``map``) and range (m); no return: range +inf and x, y, z NaN (REP 117) |
+| ``path`` | nav_msgs/Path | the waypoints in ``map`` (the QPMI is rebuilt from them exactly) |
+| ``obstacles`` | visualization_msgs/MarkerArray | a DELETEALL, then one SPHERE per obstacle (scale = diameter) |
+| ``start_pose`` | geometry_msgs/PoseStamped | where the next episode starts |
+| ``episode/status`` | diagnostic_msgs/DiagnosticStatus | episode, step, progress, e, h, collision, reward, end reason |
+
+Parsers raise :class:`MessageError` with what is wrong; nodes log it (throttled) and go on.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import KeyValue
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path
+from sensor_msgs.msg import JointState
+from sensor_msgs.msg import PointCloud2
+from sensor_msgs.msg import PointField
+from visualization_msgs.msg import Marker
+from visualization_msgs.msg import MarkerArray
+
+from quad_sim.core import dynamics
+from quad_sim.core import frames
+
+WORLD_FRAME = 'map'
+BODY_FRAME = 'base_link'
+ROTOR_NAMES = ('rotor_1', 'rotor_2', 'rotor_3', 'rotor_4')
+SCAN_FIELDS = ('x', 'y', 'z', 'range')
+
+
+class MessageError(ValueError):
+    """A message that cannot be used: wrong size, NaN, inconsistent fields."""
+
+
+def to_time(seconds: float) -> Time:
+    sec = math.floor(seconds)
+    return Time(sec=int(sec), nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
+
+
+def from_time(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def stamp_key(stamp: Time) -> tuple[int, int]:
+    """An exact, hashable form of a stamp (floats would round)."""
+    return (stamp.sec, stamp.nanosec)
+
+
+def _finite(values: np.ndarray, what: str) -> np.ndarray:
+    if not np.all(np.isfinite(values)):
+        raise MessageError(f'{what} contains NaN or inf')
+    return values
+
+
+# --- state -------------------------------------------------------------------------------
+
+def state_to_odometry(x: np.ndarray, stamp: Time) -> Odometry:
+    """Odometry of one packed NED/FRD state ``x`` (13,)."""
+    state = dynamics.QuadState(np.asarray(x, dtype=float).reshape(1, -1))
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = WORLD_FRAME
+    msg.child_frame_id = BODY_FRAME
+    p = frames.ned_to_enu(state.position[0])
+    q = frames.quat_ned_frd_to_enu_flu(state.quaternion[0])
+    v = frames.frd_to_flu(state.velocity[0])
+    w = frames.frd_to_flu(state.angular_velocity[0])
+    pose, twist = msg.pose.pose, msg.twist.twist
+    pose.position.x, pose.position.y, pose.position.z = (float(c) for c in p)
+    pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = (
+        float(c) for c in q)
+    twist.linear.x, twist.linear.y, twist.linear.z = (float(c) for c in v)
+    twist.angular.x, twist.angular.y, twist.angular.z = (float(c) for c in w)
+    return msg
+
+
+def odometry_to_state(msg: Odometry) -> np.ndarray:
+    """The packed NED/FRD state (13,) of an Odometry; raises MessageError if unusable."""
+    pose, twist = msg.pose.pose, msg.twist.twist
+    p = np.array([pose.position.x, pose.position.y, pose.position.z])
+    q = np.array([pose.orientation.w, pose.orientation.x, pose.orientation.y,
+                  pose.orientation.z])
+    v = np.array([twist.linear.x, twist.linear.y, twist.linear.z])
+    w = np.array([twist.angular.x, twist.angular.y, twist.angular.z])
+    _finite(np.concatenate((p, q, v, w)), 'odometry')
+    norm = np.linalg.norm(q)
+    if abs(norm - 1.0) > 1e-3:
+        raise MessageError(f'odometry orientation is not a unit quaternion (norm {norm:.4f})')
+    x = np.empty(dynamics.STATE_SIZE)
+    x[dynamics.POSITION] = frames.enu_to_ned(p)
+    x[dynamics.QUATERNION] = frames.quat_enu_flu_to_ned_frd(q / norm)
+    x[dynamics.VELOCITY] = frames.flu_to_frd(v)
+    x[dynamics.ANGULAR_VELOCITY] = frames.flu_to_frd(w)
+    return x
+
+
+# --- command -----------------------------------------------------------------------------
+
+def forces_to_command(forces: np.ndarray, stamp: Time) -> JointState:
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = list(ROTOR_NAMES)
+    msg.effort = [float(f) for f in np.asarray(forces).reshape(4)]
+    return msg
+
+
+def command_to_forces(msg: JointState) -> np.ndarray:
+    """Rotor forces (4,), N; raises MessageError on a wrong length or NaN/inf."""
+    effort = np.asarray(msg.effort, dtype=float)
+    if effort.shape != (4,):
+        raise MessageError(f'command must carry 4 rotor forces in effort, got {effort.size}')
+    return _finite(effort, 'command')
+
+
+# --- LIDAR -------------------------------------------------------------------------------
+
+def scan_to_cloud(
+    ranges: np.ndarray, directions_ned: np.ndarray, origin_ned: np.ndarray,
+    max_range: float, stamp: Time,
+) -> PointCloud2:
+    """Organised PointCloud2 of ranges (H, W) along world NED directions (H*W, 3) from
+    ``origin_ned`` (3,); rays at ``max_range`` are no return (REP 117: +inf, NaN points)."""
+    h, w = ranges.shape
+    r = ranges.reshape(-1).astype(np.float32)
+    hits = r < max_range
+    points = frames.ned_to_enu(origin_ned + directions_ned * r[:, None].astype(float))
+    cloud = np.empty((h * w, 4), dtype=np.float32)
+    cloud[:, :3] = np.where(hits[:, None], points, np.nan)
+    cloud[:, 3] = np.where(hits, r, np.inf)
+    msg = PointCloud2()
+    msg.header.stamp = stamp
+    msg.header.frame_id = WORLD_FRAME
+    msg.height, msg.width = h, w
+    msg.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+                  for i, n in enumerate(SCAN_FIELDS)]
+    msg.is_bigendian = False
+    msg.point_step = 16
+    msg.row_step = 16 * w
+    msg.is_dense = bool(hits.all())
+    msg.data = cloud.tobytes()
+    return msg
+
+
+def cloud_to_ranges(msg: PointCloud2, shape: tuple[int, int], max_range: float) -> np.ndarray:
+    """Ranges (H, W) float32 of a scan cloud, no-return rays at ``max_range``."""
+    names = [f.name for f in msg.fields]
+    if (msg.height, msg.width) != shape:
+        raise MessageError(f'scan must be organised {shape}, got {(msg.height, msg.width)}')
+    if 'range' not in names:
+        raise MessageError(f'scan has no range field (fields {names})')
+    field = msg.fields[names.index('range')]
+    if field.datatype != PointField.FLOAT32 or msg.is_bigendian:
+        raise MessageError('scan range field must be little-endian float32')
+    if msg.point_step < field.offset + 4 or len(msg.data) != msg.point_step * msg.height \
+            * msg.width or msg.row_step != msg.point_step * msg.width:
+        raise MessageError(f'scan data size {len(msg.data)} does not match its layout')
+    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(-1, msg.point_step)
+    r = raw[:, field.offset:field.offset + 4].copy().view('<f4').reshape(shape)
+    if np.any(np.isnan(r)) or np.any(r < 0):
+        raise MessageError('scan ranges must be >= 0 (or +inf for no return)')
+    return np.minimum(r, np.float32(max_range))
+
+
+# --- scenario ----------------------------------------------------------------------------
+
+def waypoints_to_path(waypoints_ned: np.ndarray, stamp: Time) -> Path:
+    msg = Path()
+    msg.header.stamp = stamp
+    msg.header.frame_id = WORLD_FRAME
+    for p in frames.ned_to_enu(np.asarray(waypoints_ned, dtype=float)):
+        pose = PoseStamped()
+        pose.header = msg.header
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (float(c) for c in p)
+        pose.pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    return msg
+
+
+def path_to_waypoints(msg: Path) -> np.ndarray:
+    """NED waypoints (n, 3); raises MessageError for fewer than 3 or non-finite ones."""
+    p = np.array([[s.pose.position.x, s.pose.position.y, s.pose.position.z]
+                  for s in msg.poses], dtype=float).reshape(-1, 3)
+    if len(p) < 3:
+        raise MessageError(f'path needs at least 3 waypoints, got {len(p)}')
+    return frames.enu_to_ned(_finite(p, 'path'))
+
+
+def spheres_to_markers(centers_ned: np.ndarray, radii: np.ndarray, stamp: Time) -> MarkerArray:
+    clear = Marker(action=Marker.DELETEALL)  # first, so it also carries the array's stamp
+    clear.header.frame_id = WORLD_FRAME
+    clear.header.stamp = stamp
+    out = MarkerArray(markers=[clear])
+    for i, (c, r) in enumerate(zip(frames.ned_to_enu(np.asarray(centers_ned)), radii)):
+        m = Marker(ns='obstacles', id=i, type=Marker.SPHERE, action=Marker.ADD)
+        m.header.stamp = stamp
+        m.header.frame_id = WORLD_FRAME
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in c)
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = 2.0 * float(r)
+        m.color.r, m.color.g, m.color.b, m.color.a = 0.6, 0.6, 0.6, 0.6
+        out.markers.append(m)
+    return out
+
+
+def markers_to_spheres(msg: MarkerArray) -> tuple[np.ndarray, np.ndarray]:
+    """NED centres (K, 3) and radii (K,) of the SPHERE markers (after the last DELETEALL)."""
+    centers, radii = [], []
+    for m in msg.markers:
+        if m.action == Marker.DELETEALL:
+            centers, radii = [], []
+        elif m.action == Marker.ADD and m.type == Marker.SPHERE:
+            if not (m.scale.x == m.scale.y == m.scale.z) or not m.scale.x > 0:
+                raise MessageError(f'obstacle {m.id} is not a sphere of positive size')
+            centers.append([m.pose.position.x, m.pose.position.y, m.pose.position.z])
+            radii.append(m.scale.x / 2.0)
+    c = _finite(np.array(centers, dtype=float).reshape(-1, 3), 'obstacles')
+    return frames.enu_to_ned(c), np.array(radii, dtype=float)
+
+
+def layout_stamp(msg: Path | MarkerArray | PoseStamped) -> tuple[int, int]:
+    """The stamp of a layout message (a MarkerArray's is its first marker's)."""
+    if isinstance(msg, MarkerArray):
+        if not msg.markers:
+            raise MessageError('obstacles: an empty MarkerArray (expected a DELETEALL first)')
+        return stamp_key(msg.markers[0].header.stamp)
+    return stamp_key(msg.header.stamp)
+
+
+def start_to_pose(position_ned: np.ndarray, yaw: float, stamp: Time) -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = WORLD_FRAME
+    p = frames.ned_to_enu(np.asarray(position_ned, dtype=float))
+    q = frames.quat_ned_frd_to_enu_flu(frames.euler_to_quat(np.array([0.0, 0.0, yaw])))
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(c) for c in p)
+    o = msg.pose.orientation
+    o.w, o.x, o.y, o.z = (float(c) for c in q)
+    return msg
+
+
+def pose_to_start(msg: PoseStamped) -> tuple[np.ndarray, float]:
+    """NED start position (3,) and yaw (rad) of a start pose (level attitude assumed)."""
+    p = np.array([msg.pose.position.x, msg.pose.position.y, msg.pose.position.z])
+    o = msg.pose.orientation
+    q = _finite(np.array([o.w, o.x, o.y, o.z]), 'start pose')
+    euler = frames.quat_to_euler(frames.quat_enu_flu_to_ned_frd(q / np.linalg.norm(q)))
+    return frames.enu_to_ned(_finite(p, 'start pose')), float(euler[2])
+
+
+# --- episode status ----------------------------------------------------------------------
+
+STATUS_KEYS = ('episode', 'step', 'progress', 'cross_track_error', 'vertical_track_error',
+               'collision', 'reward', 'end_reason')
+
+
+def status_message(values: dict[str, object]) -> DiagnosticStatus:
+    end = values.get('end_reason') or ''
+    return DiagnosticStatus(
+        level=DiagnosticStatus.OK if end in ('', 'reached_end') else DiagnosticStatus.WARN,
+        name='quad_sim/episode',
+        message=end or 'running',
+        hardware_id='quad_sim',
+        values=[KeyValue(key=k, value=str(values.get(k, ''))) for k in STATUS_KEYS],
+    )
+
+
+def status_values(msg: DiagnosticStatus) -> dict[str, str]:
+    return {kv.key: kv.value for kv in msg.values}

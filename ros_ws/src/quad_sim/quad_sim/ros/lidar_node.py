@@ -1,0 +1,62 @@
+"""lidar_node: casts the 15 x 15 scan for every state and publishes it as PointCloud2.
+
+The scan carries the state's stamp, so the policy pairs them exactly.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from rclpy.node import Node
+
+from quad_sim.core import frames
+from quad_sim.core import lidar
+from quad_sim.ros import common
+from quad_sim.ros import conversions as conv
+
+
+class LidarNode(Node):
+    def __init__(self) -> None:
+        super().__init__('lidar_node')
+        self.config = common.sim_config(self).lidar
+        self.spheres: tuple[np.ndarray, np.ndarray] | None = None
+        self.pub = self.create_publisher(conv.PointCloud2, common.SCAN, common.STREAM)
+        self.create_subscription(conv.MarkerArray, common.OBSTACLES, self._on_obstacles,
+                                 common.LATCHED)
+        self.create_subscription(conv.Odometry, common.ODOM, self._on_odom, common.STREAM)
+
+    def _on_obstacles(self, msg: conv.MarkerArray) -> None:
+        try:
+            self.spheres = conv.markers_to_spheres(msg)
+        except conv.MessageError as err:
+            self.get_logger().error(f'rejected obstacles: {err}', throttle_duration_sec=1.0)
+
+    def _on_odom(self, msg: conv.Odometry) -> None:
+        if self.spheres is None:
+            self.get_logger().warn('no obstacles received yet: not scanning',
+                                   throttle_duration_sec=2.0)
+            return
+        try:
+            x = conv.odometry_to_state(msg)
+        except conv.MessageError as err:
+            self.get_logger().error(f'rejected odometry: {err}', throttle_duration_sec=1.0)
+            return
+        self.pub.publish(self.scan(x, msg.header.stamp))
+
+    def scan(self, x: np.ndarray, stamp: conv.Time) -> conv.PointCloud2:
+        centers, radii = self.spheres
+        pos = x[None, :3]
+        euler = frames.quat_to_euler(x[None, 3:7])
+        ranges = lidar.scan(pos, euler[:, 2], euler[:, 1], centers[None], radii[None],
+                            self.config)[0]
+        dirs = lidar.ray_directions(euler[:, 2], euler[:, 1], self.config)[0]
+        return conv.scan_to_cloud(ranges, dirs, pos[0], self.config.max_range, stamp)
+
+
+def main(args: list[str] | None = None) -> int:
+    return common.run(LidarNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

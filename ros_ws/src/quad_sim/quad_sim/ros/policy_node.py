@@ -1,0 +1,140 @@
+"""policy_node: the observation from the messages, a controller, the rotor-force command.
+
+For every state (``odom``) and the scan with the same stamp it builds exactly the observation
+the Gymnasium env gives (:func:`quad_sim.core.observation.observe`, the same closest-point
+tracking), asks the controller (``baseline``, ``default`` = the shipped policy, or a policy
+``.zip``), and publishes the rotor forces stamped like the state. A stamp it has answered
+before gets the same command again (the sim re-sends states in lockstep); a stamp that does
+not follow the previous one by one step starts a new episode (tracking restarts at s = 0).
+Inference latency is logged every ``report_every`` commands and at shutdown.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+
+from quad_sim.core import dynamics
+from quad_sim.core.control import BaselineController
+from quad_sim.core.observation import observe
+from quad_sim.core.path import QPMI
+from quad_sim.core.simulator import actions_to_forces
+from quad_sim.ros import common
+from quad_sim.ros import conversions as conv
+
+
+def load(name: str, config):
+    """The controller called ``name``; trained policies need the quad_train package."""
+    if name == 'baseline':
+        return BaselineController(config.params, action=config.action,
+                                  rate_command=config.rate_command)
+    try:
+        from quad_train.controllers import load_controller
+    except ImportError as err:
+        raise ValueError(f'controller {name!r} needs the quad_train package: {err}') from err
+    return load_controller(name, config)
+
+
+class PolicyNode(Node):
+    def __init__(self) -> None:
+        super().__init__('policy_node')
+        name = common.declare(self, 'controller', 'baseline',
+                              "'baseline', 'default' (the shipped policy) or a policy .zip")
+        self.config = common.sim_config(self)
+        self.report_every = common.declare(self, 'report_every', 1000,
+                                           'log latency statistics every N commands')
+        self.controller = load(name, self.config)
+        self.dt = self.config.params.step_size
+        self.path: QPMI | None = None
+        self.states: dict[tuple[int, int], np.ndarray] = {}
+        self.scans: dict[tuple[int, int], np.ndarray] = {}
+        self.last: tuple[tuple[int, int], conv.JointState] | None = None
+        self.last_tick: int | None = None
+        self.s = np.zeros(1)
+        self.latency_ms: list[float] = []
+        self.pub = self.create_publisher(conv.JointState, common.COMMAND, common.STREAM)
+        self.create_subscription(conv.Path, common.PATH, self._on_path, common.LATCHED)
+        self.create_subscription(conv.Odometry, common.ODOM, self._on_odom, common.STREAM)
+        self.create_subscription(conv.PointCloud2, common.SCAN, self._on_scan, common.STREAM)
+        self.get_logger().info(f'flying {name}')
+
+    def _on_path(self, msg: conv.Path) -> None:
+        try:
+            self.path = QPMI(conv.path_to_waypoints(msg))
+        except (conv.MessageError, ValueError) as err:
+            self.get_logger().error(f'rejected path: {err}', throttle_duration_sec=1.0)
+
+    def _on_odom(self, msg: conv.Odometry) -> None:
+        try:
+            x = conv.odometry_to_state(msg)
+        except conv.MessageError as err:
+            self.get_logger().error(f'rejected odometry: {err}', throttle_duration_sec=1.0)
+            return
+        self._pair(conv.stamp_key(msg.header.stamp), self.states, x, msg.header.stamp)
+
+    def _on_scan(self, msg: conv.PointCloud2) -> None:
+        try:
+            ranges = conv.cloud_to_ranges(msg, self.config.lidar.shape,
+                                          self.config.lidar.max_range)
+        except conv.MessageError as err:
+            self.get_logger().error(f'rejected scan: {err}', throttle_duration_sec=1.0)
+            return
+        self._pair(conv.stamp_key(msg.header.stamp), self.scans, ranges, msg.header.stamp)
+
+    def _pair(self, key, store: dict, value: np.ndarray, stamp: conv.Time) -> None:
+        store[key] = value
+        if key in self.states and key in self.scans:
+            self.answer(key, self.states.pop(key), self.scans.pop(key), stamp)
+        for old in [k for k in store if k < key]:  # unpaired leftovers of earlier steps
+            del store[old]
+
+    def answer(self, key, x: np.ndarray, ranges: np.ndarray, stamp: conv.Time) -> None:
+        if self.last is not None and self.last[0] == key:
+            self.pub.publish(self.last[1])
+            return
+        if self.path is None:
+            self.get_logger().warn('no path received yet: no command', throttle_duration_sec=2.0)
+            return
+        tick = round((key[0] + key[1] * 1e-9) / self.dt)
+        if self.last_tick is None or tick != self.last_tick + 1:
+            self.s = np.zeros(1)  # a new episode
+        self.last_tick = tick
+        tracking, nav, grid = observe(self.path, x[None], self.s, ranges[None],
+                                      self.config.lookaheads, self.config.lidar.max_range)
+        self.s = tracking.s
+        start = time.perf_counter()
+        action, _ = self.controller.predict({'navigation': nav, 'lidar': grid},
+                                            deterministic=True)
+        self.latency_ms.append(1e3 * (time.perf_counter() - start))
+        forces = actions_to_forces(np.asarray(action).reshape(1, 4), x[None, dynamics.ANGULAR_VELOCITY],
+                                   self.config)[0]
+        msg = conv.forces_to_command(forces, stamp)
+        self.last = (key, msg)
+        self.pub.publish(msg)
+        if len(self.latency_ms) % self.report_every == 0:
+            self.report()
+
+    def report(self) -> None:
+        if self.latency_ms:
+            lat = np.array(self.latency_ms)
+            text = (f'inference latency over {lat.size} commands: median '
+                    f'{np.median(lat):.3f} ms, p99 {np.percentile(lat, 99):.3f} ms')
+            if rclpy.ok():
+                self.get_logger().info(text)
+            else:  # at shutdown the logger's context is gone
+                print(f'[policy_node] {text}', file=sys.stderr)
+
+    def close(self) -> None:
+        self.report()
+
+
+def main(args: list[str] | None = None) -> int:
+    return common.run(PolicyNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

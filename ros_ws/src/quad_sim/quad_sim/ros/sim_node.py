@@ -1,0 +1,195 @@
+"""sim_node: owns the vehicle state and steps the core dynamics.
+
+It waits for a complete layout (``path``, ``obstacles`` and ``start_pose`` with one stamp),
+starts an episode from it, and then steps :class:`BatchSimulator` (one vehicle): the same
+dynamics, collision and episode-end rules as the Gymnasium env.
+
+- ``lockstep``: step k runs only when the command stamped with step k's time arrives; the
+  node publishes ``/clock``, so the others run on sim time. Until that command comes, the
+  state is re-sent every ``resend_period`` s of wall time (a late subscriber or a lost match
+  cannot stall the loop; nodes answer a repeated stamp with the same command). Each episode's
+  clock starts at a whole second at least one second after the previous one ended, so a
+  stamp that does not follow the previous one by one step marks a new episode.
+- ``realtime``: a 100 Hz wall-clock timer steps with the latest command. A command older than
+  ``command_timeout`` s triggers the failsafe: every rotor at hover force (-m g / 4), with a
+  throttled warning, until a fresh command arrives.
+
+Service ``reset`` (std_srvs/Trigger) restarts the episode from the current layout; a new
+layout (path_node's ``next_episode``) starts a new one by itself.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+from rclpy.clock import Clock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_srvs.srv import Trigger
+
+from quad_sim.core.scenarios import Scenario
+from quad_sim.core.simulator import BatchSimulator
+from quad_sim.core.simulator import EndReason
+from quad_sim.ros import common
+from quad_sim.ros import conversions as conv
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__('sim_node')
+        self.mode = common.check_choice(
+            'mode', common.declare(self, 'mode', 'lockstep', 'lockstep or realtime'),
+            common.MODES)
+        self.config = common.sim_config(self)
+        self.command_timeout = common.declare(
+            self, 'command_timeout', 0.1, 'realtime: age (s) after which the failsafe acts')
+        self.resend_period = common.declare(
+            self, 'resend_period', 0.5, 'lockstep: wall seconds between re-sends of a state')
+        if not self.command_timeout > 0 or not self.resend_period > 0:
+            raise ValueError('command_timeout and resend_period must be > 0')
+        self.dt = self.config.params.step_size
+        self.sim = BatchSimulator(1, self.config)
+        self.layout: dict[str, object] = {}
+        self.episode = -1
+        self.tick = 0  # sim time in steps; time = tick * dt
+        self.running = False
+        self.last_reward = 0.0
+        self.end_reason = ''
+        self.command: np.ndarray | None = None
+        self.command_wall = -math.inf
+        self.missed = 0
+        self.odom_pub = self.create_publisher(conv.Odometry, common.ODOM, common.STREAM)
+        self.status_pub = self.create_publisher(conv.DiagnosticStatus, common.STATUS,
+                                                common.STREAM)
+        self.clock_pub = self.create_publisher(ClockMsg, '/clock', common.STREAM)
+        self.create_subscription(conv.Path, common.PATH, self._on_path, common.LATCHED)
+        self.create_subscription(conv.MarkerArray, common.OBSTACLES, self._on_obstacles,
+                                 common.LATCHED)
+        self.create_subscription(conv.PoseStamped, common.START, self._on_start, common.LATCHED)
+        self.create_subscription(conv.JointState, common.COMMAND, self._on_command,
+                                 common.STREAM)
+        self.create_service(Trigger, common.RESET, self._on_reset)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.mode == 'realtime':
+            self.create_timer(self.dt, self._realtime_step, clock=steady)
+        else:
+            self.create_timer(self.resend_period, self._resend, clock=steady)
+
+    # --- layout and episodes ------------------------------------------------------------
+
+    def _on_path(self, msg: conv.Path) -> None:
+        self._layout_part('path', msg, conv.path_to_waypoints)
+
+    def _on_obstacles(self, msg: conv.MarkerArray) -> None:
+        self._layout_part('obstacles', msg, conv.markers_to_spheres)
+
+    def _on_start(self, msg: conv.PoseStamped) -> None:
+        self._layout_part('start', msg, conv.pose_to_start)
+
+    def _layout_part(self, key: str, msg, parse) -> None:
+        try:
+            value, stamp = parse(msg), conv.layout_stamp(msg)
+        except conv.MessageError as err:
+            self.get_logger().error(f'rejected {key}: {err}', throttle_duration_sec=1.0)
+            return
+        self.layout[key] = (stamp, value)
+        stamps = {v[0] for v in self.layout.values()}
+        if len(self.layout) == 3 and len(stamps) == 1:
+            self.start_episode()
+
+    def scenario(self) -> Scenario:
+        (_, waypoints), (_, (centers, radii)), (_, (start, yaw)) = (
+            self.layout['path'], self.layout['obstacles'], self.layout['start'])
+        return Scenario('ros', waypoints, centers, radii, start, yaw)
+
+    def start_episode(self) -> None:
+        self.sim.reset([0], [self.scenario()])
+        self.episode += 1
+        # A whole second at least one second later: every node sees the episode boundary.
+        self.tick = (self.tick // 100 + 2) * 100 if self.episode else 0
+        self.running = True
+        self.end_reason = ''
+        self.last_reward = 0.0
+        self.get_logger().info(f'episode {self.episode} starts at t = {self.tick * self.dt:g} s')
+        self.publish_state()
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
+        if len(self.layout) < 3:
+            response.success, response.message = False, 'no layout received yet'
+            return response
+        self.start_episode()
+        response.success, response.message = True, f'episode {self.episode}'
+        return response
+
+    # --- stepping ----------------------------------------------------------------------
+
+    @property
+    def stamp(self) -> conv.Time:
+        return conv.to_time(self.tick * self.dt)
+
+    def publish_state(self) -> None:
+        stamp = self.stamp
+        if self.mode == 'lockstep':
+            self.clock_pub.publish(ClockMsg(clock=stamp))
+        self.odom_pub.publish(conv.state_to_odometry(self.sim.x[0], stamp))
+        tr = self.sim.tracking
+        self.status_pub.publish(conv.status_message({
+            'episode': self.episode, 'step': int(self.sim.steps[0]),
+            'progress': float(tr.progress[0]), 'cross_track_error': float(tr.cross_track[0]),
+            'vertical_track_error': float(tr.vertical_track[0]),
+            'collision': bool(self.sim.collided[0]), 'reward': self.last_reward,
+            'end_reason': self.end_reason,
+        }))
+
+    def step(self, forces: np.ndarray) -> None:
+        result = self.sim.step(forces[None, :])
+        self.tick += 1
+        self.last_reward = float(result.reward[0])
+        reason = EndReason(int(result.reason[0]))
+        if reason:
+            self.running = False
+            self.end_reason = reason.label
+            self.get_logger().info(
+                f'episode {self.episode} ended: {reason.label} after {self.sim.steps[0]} '
+                f'steps, progress {self.sim.tracking.progress[0]:.3f}')
+        self.publish_state()
+
+    def _on_command(self, msg: conv.JointState) -> None:
+        try:
+            forces = conv.command_to_forces(msg)
+        except conv.MessageError as err:
+            self.get_logger().error(f'rejected command: {err}; keeping the last valid one',
+                                    throttle_duration_sec=1.0)
+            return
+        if self.mode == 'realtime':
+            self.command, self.command_wall = forces, time.monotonic()
+        elif self.running and conv.stamp_key(msg.header.stamp) == conv.stamp_key(self.stamp):
+            self.step(forces)
+
+    def _resend(self) -> None:
+        if self.running:
+            self.publish_state()
+
+    def _realtime_step(self) -> None:
+        if not self.running:
+            return
+        fresh = time.monotonic() - self.command_wall <= self.command_timeout
+        if not fresh:
+            self.missed += 1
+            self.get_logger().warn(
+                f'no command for {self.command_timeout} s: failsafe hover forces '
+                f'({self.missed} steps so far)', throttle_duration_sec=1.0)
+        hover = np.full(4, self.config.params.hover_force)
+        self.step(self.command if fresh and self.command is not None else hover)
+
+
+def main(args: list[str] | None = None) -> int:
+    return common.run(SimNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
