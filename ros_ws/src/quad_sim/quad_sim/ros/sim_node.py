@@ -49,6 +49,10 @@ class SimNode(Node):
             self, 'command_timeout', 0.1, 'realtime: age (s) after which the failsafe acts')
         self.resend_period = common.declare(
             self, 'resend_period', 0.5, 'lockstep: wall seconds between re-sends of a state')
+        self.odom_subscribers = common.declare(
+            self, 'odom_subscribers', 2,
+            'lockstep: subscribers of odom (lidar, policy, recorder...) to wait for before '
+            'the first state, so none misses a step')
         if not self.command_timeout > 0 or not self.resend_period > 0:
             raise ValueError('command_timeout and resend_period must be > 0')
         self.dt = self.config.params.step_size
@@ -132,6 +136,9 @@ class SimNode(Node):
         return conv.to_time(self.tick * self.dt)
 
     def publish_state(self) -> None:
+        if (self.mode == 'lockstep' and self.sim.steps[0] == 0
+                and self.odom_pub.get_subscription_count() < self.odom_subscribers):
+            return  # the re-send timer tries again
         stamp = self.stamp
         if self.mode == 'lockstep':
             self.clock_pub.publish(ClockMsg(clock=stamp))

@@ -75,7 +75,9 @@ def children(args: argparse.Namespace) -> list[Child]:
     out += [
         Child('path_node', node_argv('path_node', {'scenario': args.scenario,
                                                    'seed': args.seed})),
-        Child('sim_node', node_argv('sim_node', {'mode': args.mode, **config})),
+        Child('sim_node', node_argv('sim_node', {
+            'mode': args.mode, 'odom_subscribers': 2 + bool(args.record) + args.observers,
+            **config})),
         Child('lidar_node', node_argv('lidar_node', {**config, **sim_time})),
         Child('policy_node', node_argv('policy_node', {'controller': args.controller,
                                                        **config, **sim_time})),
@@ -122,6 +124,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument('--config', default='', help='SimConfig YAML (default: thesis)')
     parser.add_argument('--record', default='', help='record the run to this bag folder')
     parser.add_argument('--episodes', type=int, default=1, help='episodes to fly')
+    parser.add_argument('--observers', type=int, default=0,
+                        help='lockstep: extra odom subscribers to wait for (monitors, tests)')
     parser.add_argument('--timeout', type=float, default=0.0,
                         help='stop after this many wall seconds (0: no limit)')
     args = parser.parse_args(argv)

@@ -1,0 +1,100 @@
+"""The twin over real DDS: lockstep parity with the Gymnasium env, realtime, bad input."""
+
+import sys
+
+import numpy as np
+import pytest
+from ros_harness import Processes
+from ros_harness import Watcher
+from ros_harness import new_domain
+
+from quad_sim.core.config import SimConfig
+from quad_sim.core.control import BaselineController
+from quad_sim.ros import common
+from quad_sim.ros import conversions as conv
+from quad_train.env import QuadPathColavEnv
+
+
+@pytest.fixture
+def domain():
+    return new_domain()
+
+
+@pytest.fixture
+def procs(domain):
+    p = Processes(domain)
+    yield p
+    p.stop_all()
+
+
+@pytest.fixture
+def watcher(domain):
+    w = Watcher(domain)
+    yield w
+    w.close()
+
+
+def gym_positions(config: SimConfig, scenario: str, seed: int) -> np.ndarray:
+    env = QuadPathColavEnv(scenario, config)
+    obs, _ = env.reset(seed=seed)
+    ctl = BaselineController(config.params)
+    out = [env.sim.x[0, :3].copy()]
+    while True:
+        obs, _, term, trunc, _ = env.step(ctl.predict(obs)[0])
+        out.append(env.sim.x[0, :3].copy())
+        if term or trunc:
+            return np.array(out)
+
+
+@pytest.mark.parametrize('scenario, seed', [('3d', 3), ('3d-obstacles', 1)])
+def test_lockstep_twin_flies_the_same_trajectory_as_the_gym_env(
+        tmp_path, procs, watcher, scenario, seed):
+    config_file = tmp_path / 'sim.yaml'
+    config_file.write_text('reward: {max_steps: 300}\n')
+    states = {}
+    watcher.node.create_subscription(
+        conv.Odometry, common.ODOM,
+        lambda m: states.__setitem__(conv.stamp_key(m.header.stamp), conv.odometry_to_state(m)),
+        common.STREAM)
+    twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', scenario,
+                        '--seed', str(seed), '--config', str(config_file), '--observers', '1',
+                        '--timeout', '150'])
+    watcher.spin_until(lambda: twin.poll() is not None, 170, 'the twin to finish')
+    output = twin.stdout.read()
+    assert twin.returncode == 0, output
+    twin_positions = np.array([states[k][:3] for k in sorted(states)])
+    expected = gym_positions(SimConfig.from_yaml(config_file), scenario, seed)
+    assert len(twin_positions) == len(expected) == 301
+    assert np.max(np.abs(twin_positions - expected)) < 1e-6
+
+
+def test_realtime_sim_keeps_stepping_and_survives_bad_commands(procs, watcher):
+    stamps = []
+    watcher.node.create_subscription(
+        conv.Odometry, common.ODOM, lambda m: stamps.append(conv.from_time(m.header.stamp)),
+        common.STREAM)
+    bad = watcher.node.create_publisher(conv.JointState, common.COMMAND, common.STREAM)
+    procs.node('path_node', 'scenario:=3d', 'seed:=0')
+    sim = procs.node('sim_node', 'mode:=realtime')
+    watcher.spin_until(lambda: len(stamps) > 50, 60, 'realtime odometry')
+    for effort in ([1.0, 2.0], [float('nan')] * 4):
+        msg = conv.JointState(effort=effort)
+        bad.publish(msg)
+    count = len(stamps)
+    watcher.spin_until(lambda: len(stamps) > count + 100, 30, 'odometry after bad commands')
+    assert sim.poll() is None  # still up
+    steps = np.diff(stamps[-100:])
+    assert steps == pytest.approx(np.full(99, 0.01))  # one sim step per message, no gaps
+    sim.send_signal(2)
+    sim.wait(20)
+    log = sim.stdout.read()
+    assert 'rejected command' in log and 'failsafe' in log
+
+
+def test_bad_parameter_is_a_clear_error_at_start(procs):
+    sim = procs.node('sim_node', 'mode:=warp')
+    assert sim.wait(60) == 2
+    assert "mode must be one of ('lockstep', 'realtime')" in sim.stdout.read()
+    path = procs.node('path_node', 'scenario:=4d')
+    assert path.wait(60) == 2
+    assert 'unknown scenario' in path.stdout.read()
