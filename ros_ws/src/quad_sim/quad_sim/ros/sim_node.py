@@ -7,7 +7,8 @@ dynamics, collision and episode-end rules as the Gymnasium env.
 - ``lockstep``: step k runs only when the command stamped with step k's time arrives; the
   node publishes ``/clock``, so the others run on sim time. Until that command comes, the
   state is re-sent every ``resend_period`` s of wall time (a late subscriber or a lost match
-  cannot stall the loop; nodes answer a repeated stamp with the same command). Each episode's
+  cannot stall the loop; nodes answer a repeated stamp with the same command), and so is the
+  final state of an ended episode. Each episode's
   clock starts at a whole second at least one second after the previous one ended, so a
   stamp that does not follow the previous one by one step marks a new episode.
 - ``realtime``: a 100 Hz wall-clock timer steps with the latest command. A command older than
@@ -178,7 +179,8 @@ class SimNode(Node):
             self.step(forces)
 
     def _resend(self) -> None:
-        if self.running:
+        # Also after the end: a watcher that missed the final status still learns of it.
+        if self.running or self.end_reason:
             self.publish_state()
 
     def _realtime_step(self) -> None:

@@ -1,0 +1,224 @@
+"""rosbag2-compatible MCAP bags, written with the ``mcap`` package and read back.
+
+A bag is a folder holding ``<name>_0.mcap`` and ``metadata.yaml`` (rosbag2 version 9), as
+``ros2 bag record -s mcap`` writes it:
+
+- MCAP profile ``ros2``; one channel per topic, message encoding ``cdr`` (rclpy's serialised
+  bytes), schema ``pkg/msg/Type`` of encoding ``ros2msg`` holding the full definition (the
+  type's ``.msg``, then each nested type after a line of 80 ``=`` and ``MSG: pkg/Type``), and
+  channel metadata ``offered_qos_profiles`` (YAML) and ``topic_type_hash`` (RIHS01);
+- log time is the recorder's clock (sim time in lockstep); chunked (256 KiB, zstd), with
+  statistics and summary sections written on close. After a SIGKILL every complete chunk is
+  still readable, and ``metadata.yaml`` (rewritten every few seconds) lags at most that long.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from dataclasses import field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from mcap.reader import make_reader
+from mcap.writer import CompressionType
+from mcap.writer import Writer
+from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message
+
+CHUNK_SIZE = 256 * 1024
+METADATA_PERIOD_S = 2.0
+
+
+def message_class(type_name: str) -> type:
+    """The Python class of ``pkg/msg/Type``."""
+    pkg, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+
+
+def _interface_file(type_name: str, suffix: str) -> Path:
+    """``share/<pkg>/<kind>/<Type><suffix>`` under the ament prefixes (the pip wheels set no
+    AMENT_PREFIX_PATH: then this Python's prefix, which holds them)."""
+    pkg, kind, name = type_name.split('/')
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    for prefix in prefixes or [sys.prefix]:
+        file = Path(prefix) / 'share' / pkg / kind / f'{name}{suffix}'
+        if file.is_file():
+            return file
+    raise FileNotFoundError(f'no {kind} definition {name}{suffix} of {pkg} under {prefixes}')
+
+
+def message_definition(type_name: str) -> tuple[str, str]:
+    """The ``ros2msg`` definition text of ``pkg/msg/Type`` and its RIHS01 type hash, from the
+    ``.msg`` and ``.json`` files the message package installs under ``share/<pkg>/msg``."""
+    description = json.loads(_interface_file(type_name, '.json').read_text())
+    hashes = {h['type_name']: h['hash_string'] for h in description['type_hashes']}
+    nested = [t['type_name'] for t in
+              description['type_description_msg']['referenced_type_descriptions']]
+    parts = [_interface_file(type_name, '.msg').read_text()]
+    for dep in nested:
+        pkg, _, name = dep.split('/')
+        text = _interface_file(dep, '.msg').read_text()
+        parts.append(f'{"=" * 80}\nMSG: {pkg}/{name}\n{text}')
+    return ''.join(p if p.endswith('\n') else p + '\n' for p in parts), hashes[type_name]
+
+
+def qos_to_dict(qos: QoSProfile) -> dict[str, Any]:
+    """A QoS profile as rosbag2 (version 9) writes it in ``offered_qos_profiles``."""
+    def duration(d) -> dict[str, int]:
+        ns = d.nanoseconds
+        return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
+
+    return {
+        'history': qos.history.name.lower(),
+        'depth': qos.depth,
+        'reliability': qos.reliability.name.lower(),
+        'durability': qos.durability.name.lower(),
+        'deadline': duration(qos.deadline),
+        'lifespan': duration(qos.lifespan),
+        'liveliness': qos.liveliness.name.lower(),
+        'liveliness_lease_duration': duration(qos.liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': qos.avoid_ros_namespace_conventions,
+    }
+
+
+@dataclass
+class _Topic:
+    channel: int
+    type_name: str
+    type_hash: str
+    qos: list[dict[str, Any]]
+    count: int = 0
+
+
+@dataclass
+class BagWriter:
+    """Write one bag folder; ``close()`` finalises it (call it from signal handling too)."""
+
+    folder: Path
+    topics: dict[str, _Topic] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.folder = Path(self.folder)
+        if self.folder.exists() and any(self.folder.iterdir()):
+            raise FileExistsError(f'bag folder {self.folder} exists and is not empty')
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.file = self.folder / f'{self.folder.name}_0.mcap'
+        self._stream = open(self.file, 'wb')
+        self._writer = Writer(self._stream, chunk_size=CHUNK_SIZE,
+                              compression=CompressionType.ZSTD)
+        self._writer.start(profile='ros2', library='quad_sim recorder')
+        self._schemas: dict[str, int] = {}
+        self.first_ns: int | None = None
+        self.last_ns = 0
+        self._metadata_wall = 0.0
+        self.closed = False
+        self.write_metadata()
+
+    def add_topic(self, topic: str, type_name: str, qos: list[QoSProfile]) -> None:
+        if topic in self.topics:
+            return
+        definition, type_hash = message_definition(type_name)
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self._writer.register_schema(
+                type_name, 'ros2msg', definition.encode())
+        profiles = [qos_to_dict(q) for q in qos]
+        channel = self._writer.register_channel(
+            topic, 'cdr', self._schemas[type_name],
+            {'offered_qos_profiles': yaml.safe_dump(profiles, sort_keys=False),
+             'topic_type_hash': type_hash},
+        )
+        self.topics[topic] = _Topic(channel, type_name, type_hash, profiles)
+
+    def write(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        t = self.topics[topic]
+        self._writer.add_message(t.channel, log_time_ns, data, log_time_ns, t.count)
+        t.count += 1
+        self.first_ns = log_time_ns if self.first_ns is None else min(self.first_ns, log_time_ns)
+        self.last_ns = max(self.last_ns, log_time_ns)
+        if time.monotonic() - self._metadata_wall > METADATA_PERIOD_S:
+            self.write_metadata()
+
+    def write_metadata(self) -> None:
+        self._metadata_wall = time.monotonic()
+        start = self.first_ns or 0
+        duration = max(0, self.last_ns - start)
+        count = sum(t.count for t in self.topics.values())
+        info = {
+            'version': 9,
+            'storage_identifier': 'mcap',
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': count,
+            'topics_with_message_count': [
+                {'topic_metadata': {'name': name, 'type': t.type_name,
+                                    'serialization_format': 'cdr',
+                                    'offered_qos_profiles': t.qos,
+                                    'type_description_hash': t.type_hash},
+                 'message_count': t.count}
+                for name, t in self.topics.items()
+            ],
+            'compression_format': '',
+            'compression_mode': '',
+            'relative_file_paths': [self.file.name],
+            'files': [{'path': self.file.name,
+                       'starting_time': {'nanoseconds_since_epoch': start},
+                       'duration': {'nanoseconds': duration}, 'message_count': count}],
+            'custom_data': {},
+            'ros_distro': 'jazzy',
+        }
+        text = yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False)
+        tmp = self.folder / 'metadata.yaml.tmp'
+        tmp.write_text(text)
+        tmp.replace(self.folder / 'metadata.yaml')  # atomic: never a half-written file
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        self._writer.finish()
+        self._stream.close()
+        self.write_metadata()
+
+
+@dataclass(frozen=True)
+class Record:
+    topic: str
+    type_name: str
+    log_time_ns: int
+    data: bytes
+
+    def message(self) -> Any:
+        return deserialize_message(self.data, message_class(self.type_name))
+
+
+def mcap_file(bag: str | Path) -> Path:
+    """The MCAP file of a bag folder (or the file itself); a clear error if there is none."""
+    bag = Path(bag)
+    if bag.is_file():
+        return bag
+    files = sorted(bag.glob('*.mcap')) if bag.is_dir() else []
+    if not files:
+        raise FileNotFoundError(f'no bag (an .mcap file or a folder holding one) at {bag}')
+    return files[0]
+
+
+def read(bag: str | Path, topics: set[str] | None = None) -> list[Record]:
+    """Every message of a bag in log-time order (optionally only ``topics``)."""
+    file = mcap_file(bag)
+    out = []
+    try:
+        with open(file, 'rb') as f:
+            reader = make_reader(f)
+            for schema, channel, message in reader.iter_messages(
+                    topics=list(topics) if topics else None, log_time_order=True):
+                out.append(Record(channel.topic, schema.name, message.log_time, message.data))
+    except Exception as err:  # the mcap reader raises several types for a corrupt file
+        if not out:
+            raise ValueError(f'cannot read bag {file}: {err}') from err
+    return out
