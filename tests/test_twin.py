@@ -55,7 +55,7 @@ def test_lockstep_twin_flies_the_same_trajectory_as_the_gym_env(
     watcher.node.create_subscription(
         conv.Odometry, common.ODOM,
         lambda m: states.__setitem__(conv.stamp_key(m.header.stamp), conv.odometry_to_state(m)),
-        common.STREAM)
+        common.DEEP)
     twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', scenario,
                         '--seed', str(seed), '--config', str(config_file), '--observers', '1',
                         '--timeout', '150'])
@@ -72,7 +72,7 @@ def test_realtime_sim_keeps_stepping_and_survives_bad_commands(procs, watcher):
     stamps = []
     watcher.node.create_subscription(
         conv.Odometry, common.ODOM, lambda m: stamps.append(conv.from_time(m.header.stamp)),
-        common.STREAM)
+        common.DEEP)
     bad = watcher.node.create_publisher(conv.JointState, common.COMMAND, common.STREAM)
     procs.node('path_node', 'scenario:=3d', 'seed:=0')
     sim = procs.node('sim_node', 'mode:=realtime')

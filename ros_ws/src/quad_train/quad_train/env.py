@@ -145,7 +145,7 @@ class QuadPathColavEnv(gym.Env):
         """An RGB image (H, W, 3) of the path, the spheres and the trajectory so far."""
         if self.render_mode != 'rgb_array':
             return None
-        from quad_train.plots import render_episode
+        from quad_sim.plots import render_episode
 
         scenario = self.sim.scenarios[0]
         if scenario is None:

@@ -182,7 +182,7 @@ def write_report(
     results: dict[str, ScenarioResult], out_dir: Path, label: str, config: SimConfig
 ) -> list[Path]:
     """Write the JSON, markdown and figures; returns the files written."""
-    from quad_train import plots
+    from quad_sim import plots
 
     out_dir.mkdir(parents=True, exist_ok=True)
     files = [out_dir / 'results.json', out_dir / 'results.md']

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from mcap.reader import NonSeekingReader
 from mcap.reader import make_reader
 from mcap.writer import CompressionType
 from mcap.writer import Writer
@@ -209,16 +210,26 @@ def mcap_file(bag: str | Path) -> Path:
 
 
 def read(bag: str | Path, topics: set[str] | None = None) -> list[Record]:
-    """Every message of a bag in log-time order (optionally only ``topics``)."""
+    """Every message of a bag in log-time order (optionally only ``topics``).
+
+    A bag whose recorder was killed has no summary and may end in a partial chunk: then the
+    file is streamed and every message of its complete chunks is returned.
+    """
     file = mcap_file(bag)
-    out = []
-    try:
-        with open(file, 'rb') as f:
-            reader = make_reader(f)
-            for schema, channel, message in reader.iter_messages(
-                    topics=list(topics) if topics else None, log_time_order=True):
-                out.append(Record(channel.topic, schema.name, message.log_time, message.data))
-    except Exception as err:  # the mcap reader raises several types for a corrupt file
-        if not out:
-            raise ValueError(f'cannot read bag {file}: {err}') from err
-    return out
+    wanted = list(topics) if topics else None
+    with open(file, 'rb') as f:
+        try:
+            return [Record(c.topic, s.name, m.log_time, m.data) for s, c, m in
+                    make_reader(f).iter_messages(topics=wanted, log_time_order=True)]
+        except Exception:  # noqa: BLE001 (the mcap reader raises many types) - stream it
+            pass
+    out: list[Record] = []
+    with open(file, 'rb') as f:
+        try:
+            for s, c, m in NonSeekingReader(f).iter_messages(topics=wanted,
+                                                             log_time_order=False):
+                out.append(Record(c.topic, s.name, m.log_time, m.data))
+        except Exception as err:  # noqa: BLE001
+            if not out:
+                raise ValueError(f'cannot read bag {file}: {err}') from err
+    return sorted(out, key=lambda r: r.log_time_ns)

@@ -38,6 +38,11 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 STREAM = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 
+# Subscribers that must not lose a message in a burst (recorder, monitors) keep a deep queue:
+# a reliable reader with a shallow KEEP_LAST history still drops what it takes too late.
+DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                  durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+
 MODES = ('lockstep', 'realtime')
 
 

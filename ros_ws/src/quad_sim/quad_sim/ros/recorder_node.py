@@ -51,8 +51,9 @@ class RecorderNode(Node):
             if type_name is None or (short not in TWIN_TOPICS and not publishers):
                 continue
             offered = [p.qos_profile for p in publishers]
-            qos = common.LATCHED if short in LATCHED_TOPICS else common.STREAM
-            self.writer.add_topic(name, type_name, offered or [qos])
+            qos = common.LATCHED if short in LATCHED_TOPICS else common.DEEP
+            default = common.LATCHED if short in LATCHED_TOPICS else common.STREAM
+            self.writer.add_topic(name, type_name, offered or [default])
             self.create_subscription(bag.message_class(type_name), name,
                                      lambda data, n=name: self._record(n, data), qos, raw=True)
             del self.pending[name]

@@ -95,7 +95,7 @@ class Supervisor(Node):
         self.seen: set[str] = set()
         self.next_client = self.create_client(Trigger, common.NEXT_EPISODE)
         self.create_subscription(conv.DiagnosticStatus, common.STATUS, self._on_status,
-                                 common.STREAM)
+                                 common.DEEP)
 
     def _on_status(self, msg: conv.DiagnosticStatus) -> None:
         values = conv.status_values(msg)

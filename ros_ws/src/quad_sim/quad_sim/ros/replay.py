@@ -1,0 +1,136 @@
+"""replay: republish a bag with its original timing, and /clock.
+
+    replay BAG [--rate 2] [--loop] [--topics /odom /scan] [--start 5.0]
+
+Each topic is published with the QoS it was recorded with (latched topics stay latched),
+the recorded serialised bytes as they are. /clock follows the bag's log time (the bag's own
+/clock records are not republished). With ``--start`` the latest latched messages before the
+start still go out first, so late joiners get the layout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+
+import rclpy
+import yaml
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from quad_sim.ros import bag
+from quad_sim.ros import common
+from quad_sim.ros import conversions as conv
+
+
+def recorded_qos(channel_metadata: dict[str, str]) -> QoSProfile:
+    """The first offered QoS profile of a recorded channel (rosbag2 YAML), or STREAM."""
+    try:
+        profile = yaml.safe_load(channel_metadata.get('offered_qos_profiles', '') or '[]')[0]
+        return QoSProfile(
+            depth=max(1, int(profile['depth'])),
+            reliability=ReliabilityPolicy[profile['reliability'].upper()],
+            durability=DurabilityPolicy[profile['durability'].upper()],
+        )
+    except (IndexError, KeyError, TypeError, yaml.YAMLError):
+        return common.STREAM
+
+
+class Replayer(Node):
+    def __init__(self, records: list[bag.Record], qos: dict[str, QoSProfile]) -> None:
+        super().__init__('replay')
+        self.records = records
+        self.publishers_ = {
+            topic: self.create_publisher(bag.message_class(records_type), topic,
+                                         qos.get(topic, common.STREAM))
+            for topic, records_type in {r.topic: r.type_name for r in records}.items()
+        }
+        self.clock = self.create_publisher(ClockMsg, '/clock', common.STREAM)
+
+    def play(self, rate: float, start_s: float, wait: int) -> int:
+        t0 = self.records[0].log_time_ns if self.records else 0
+        begin = t0 + int(start_s * 1e9)
+        latched = {}
+        for r in self.records:
+            if r.log_time_ns < begin and self.publishers_[r.topic].qos_profile.durability == \
+                    DurabilityPolicy.TRANSIENT_LOCAL:
+                latched[r.topic] = r
+        for r in latched.values():
+            self.publishers_[r.topic].publish(r.data)
+        self._wait_for(wait)
+        wall0 = time.monotonic()
+        sent = 0
+        for r in self.records:
+            if r.log_time_ns < begin:
+                continue
+            delay = (r.log_time_ns - begin) / 1e9 / rate - (time.monotonic() - wall0)
+            if delay > 0:
+                time.sleep(delay)
+            self.clock.publish(ClockMsg(clock=conv.to_time(r.log_time_ns / 1e9)))
+            self.publishers_[r.topic].publish(r.data)
+            sent += 1
+        return sent
+
+    def _wait_for(self, count: int) -> None:
+        """Until some streamed topic has ``count`` subscribers (0: do not wait)."""
+        streams = [p for p in self.publishers_.values()
+                   if p.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL]
+        while count and rclpy.ok() and max(
+                (p.get_subscription_count() for p in streams), default=count) < count:
+            rclpy.spin_once(self, timeout_sec=0.05)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='replay', description=__doc__.splitlines()[0])
+    parser.add_argument('bag', help='bag folder or .mcap file')
+    parser.add_argument('--rate', type=float, default=1.0, help='playback speed factor')
+    parser.add_argument('--loop', action='store_true', help='play again and again')
+    parser.add_argument('--topics', nargs='+', default=None, help='only these topics')
+    parser.add_argument('--start', type=float, default=0.0, help='skip the first S seconds')
+    parser.add_argument('--wait-for-subscribers', type=int, default=0,
+                        help='wait until a streamed topic has this many subscribers')
+    args, ros_args = parser.parse_known_args(argv)
+    if not args.rate > 0:
+        parser.error('--rate must be > 0')
+    try:
+        records = [r for r in bag.read(args.bag, set(args.topics) if args.topics else None)
+                   if r.topic != '/clock']
+        qos = _channel_qos(args.bag)
+    except (FileNotFoundError, ValueError) as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
+    if not records:
+        print(f'error: no messages to replay in {args.bag}', file=sys.stderr)
+        return 2
+    rclpy.init(args=ros_args)
+    node = Replayer(records, qos)
+    try:
+        while True:
+            sent = node.play(args.rate, args.start, args.wait_for_subscribers)
+            print(f'replay: published {sent} messages', file=sys.stderr)
+            if not args.loop:
+                break
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _channel_qos(bag_path: str) -> dict[str, QoSProfile]:
+    from mcap.reader import make_reader
+
+    with open(bag.mcap_file(bag_path), 'rb') as f:
+        summary = make_reader(f).get_summary()
+    channels = summary.channels.values() if summary is not None else []
+    return {c.topic: recorded_qos(c.metadata) for c in channels}
+
+
+if __name__ == '__main__':
+    sys.exit(main())
