@@ -17,6 +17,7 @@ from collections.abc import Sequence
 
 import rclpy
 import yaml
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 from rclpy.qos import QoSProfile
@@ -72,7 +73,12 @@ class Replayer(Node):
             if delay > 0:
                 time.sleep(delay)
             self.clock.publish(ClockMsg(clock=conv.to_time(r.log_time_ns / 1e9)))
-            self.publishers_[r.topic].publish(r.data)
+            publisher = self.publishers_[r.topic]
+            publisher.publish(r.data)
+            if sent == 0 and wait:
+                # The subscriber may not have matched us yet even though we see it: once it
+                # has acknowledged the first message, nothing after it can be missed.
+                publisher.wait_for_all_acked(Duration(seconds=30))
             sent += 1
         return sent
 

@@ -28,6 +28,7 @@ import time
 import numpy as np
 from rclpy.clock import Clock
 from rclpy.clock import ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
@@ -144,6 +145,10 @@ class SimNode(Node):
         if self.mode == 'lockstep':
             self.clock_pub.publish(ClockMsg(clock=stamp))
         self.odom_pub.publish(conv.state_to_odometry(self.sim.x[0], stamp))
+        if self.mode == 'lockstep' and self.sim.steps[0] == 0:
+            # A subscriber we see may not see us yet; once all have acknowledged the first
+            # state, none can miss a later one.
+            self.odom_pub.wait_for_all_acked(Duration(seconds=5))
         tr = self.sim.tracking
         self.status_pub.publish(conv.status_message({
             'episode': self.episode, 'step': int(self.sim.steps[0]),
