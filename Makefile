@@ -8,7 +8,7 @@ SOURCES := $(shell find ros_ws/src -name '*.py' -o -name '*.xml' -o -name '*.cfg
 # DDS discovery stays on this machine for everything make starts.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: demo test bench lint clean
+.PHONY: demo evaluate test bench lint clean
 
 $(VENV)/.deps: requirements.txt
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -24,15 +24,27 @@ $(VENV)/.installed: $(VENV)/.deps $(SOURCES)
 		ros_ws/src/quad_sim ros_ws/src/quad_train
 	touch $@
 
+# The shipped controller: the baseline until a trained policy ships in policies/default.
+CONTROLLER ?= $(if $(wildcard policies/default/model.zip),default,baseline)
+
+# The twin in lockstep on the default obstacle scenario, recorded, then its report.
 demo: $(VENV)/.installed
-	$(VENV)/bin/quad_train evaluate --controller baseline --scenario 3d 3d-obstacles \
-		--episodes 50 --seed 0 --out runs/demo
+	rm -rf runs/demo
+	AMENT_PREFIX_PATH=$(abspath $(VENV)) $(VENV)/bin/twin --scenario 3d-obstacles --seed 0 \
+		--controller $(CONTROLLER) --record runs/demo/bag
+	$(VENV)/bin/report runs/demo/bag --out runs/demo
+
+# The thesis's evaluation table for the shipped controller on every scenario.
+evaluate: $(VENV)/.installed
+	$(VENV)/bin/quad_train evaluate --controller $(CONTROLLER) --scenario all --episodes 50 \
+		--seed 0 --out runs/evaluate
 
 test: $(VENV)/.installed
 	$(PY) -m pytest
 
 bench: $(VENV)/.installed
 	$(PY) scripts/bench_env.py
+	$(PY) scripts/bench_twin.py
 
 lint: $(VENV)/.deps
 	$(VENV)/bin/ruff check ros_ws scripts tests

@@ -1,6 +1,7 @@
-# The simulation core, training and evaluation on ROS 2 Jazzy (Ubuntu 24.04).
+# The twin, training and evaluation on ROS 2 Jazzy (Ubuntu 24.04), built with colcon.
 # Build from the repository root:  docker build -f docker/Dockerfile -t quad-twin .
-# Run the demo:                    docker run --rm quad-twin
+# Run the demo (the twin, recorded, then its report):  docker run --rm quad-twin
+# One container per node: docker compose -f docker/compose.yaml up
 FROM ros:jazzy
 
 ENV DEBIAN_FRONTEND=noninteractive PIP_BREAK_SYSTEM_PACKAGES=1
@@ -20,4 +21,6 @@ COPY policies /ws/policies
 RUN . /opt/ros/jazzy/setup.sh && colcon build --packages-select quad_sim quad_train
 
 ENV ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-CMD ["bash", "-c", ". /ws/install/setup.bash && quad_train evaluate --controller baseline --scenario 3d 3d-obstacles --episodes 50 --out /ws/runs/demo"]
+COPY docker/entrypoint.sh /entrypoint.sh
+ENTRYPOINT ["/entrypoint.sh"]
+CMD ["bash", "-c", "ros2 run quad_sim twin --scenario 3d-obstacles --seed 0 --record /ws/runs/demo/bag && ros2 run quad_sim report /ws/runs/demo/bag"]

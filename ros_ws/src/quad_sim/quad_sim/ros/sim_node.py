@@ -155,7 +155,7 @@ class SimNode(Node):
             'progress': float(tr.progress[0]), 'cross_track_error': float(tr.cross_track[0]),
             'vertical_track_error': float(tr.vertical_track[0]),
             'collision': bool(self.sim.collided[0]), 'reward': self.last_reward,
-            'end_reason': self.end_reason,
+            'end_reason': self.end_reason, 'missed_commands': self.missed,
         }))
 
     def step(self, forces: np.ndarray) -> None:

@@ -1,0 +1,33 @@
+# One container per node of the twin, talking DDS across containers on a private bridge
+# network. Build the image first:  docker build -f docker/Dockerfile -t quad-twin .
+# Then:                             docker compose -f docker/compose.yaml up
+# Bags land in ./runs/compose (the recorder's volume).
+x-node: &node
+  image: quad-twin
+  environment:
+    ROS_DOMAIN_ID: "7"
+    # Across containers discovery must leave the host's loopback: SUBNET keeps it on the
+    # compose network.
+    ROS_AUTOMATIC_DISCOVERY_RANGE: SUBNET
+  networks: [twin]
+
+services:
+  recorder:
+    <<: *node
+    command: ros2 run quad_sim recorder_node --ros-args -p output:=/runs/compose/bag -p use_sim_time:=true
+    volumes: ["../runs:/runs"]
+  path:
+    <<: *node
+    command: ros2 run quad_sim path_node --ros-args -p scenario:=3d-obstacles -p seed:=0
+  sim:
+    <<: *node
+    command: ros2 run quad_sim sim_node --ros-args -p mode:=lockstep -p odom_subscribers:=3
+  lidar:
+    <<: *node
+    command: ros2 run quad_sim lidar_node --ros-args -p use_sim_time:=true
+  policy:
+    <<: *node
+    command: ros2 run quad_sim policy_node --ros-args -p controller:=baseline -p use_sim_time:=true
+
+networks:
+  twin: {}

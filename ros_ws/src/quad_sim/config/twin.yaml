@@ -1,0 +1,26 @@
+# Parameters of the twin's nodes, for `--params-file` (ros2 run / ros2 launch).
+path_node:
+  ros__parameters:
+    scenario: 3d-obstacles     # built-in name or a scenario YAML file
+    seed: 0
+sim_node:
+  ros__parameters:
+    mode: lockstep             # or realtime
+    config: ''                 # SimConfig YAML ('' = the thesis values)
+    command_timeout: 0.1       # realtime: failsafe after this many seconds without a command
+    resend_period: 0.5         # lockstep: re-send the waiting state this often (wall s)
+    odom_subscribers: 2        # lockstep: lidar + policy (+1 per recorder or monitor)
+lidar_node:
+  ros__parameters:
+    config: ''
+    use_sim_time: true
+policy_node:
+  ros__parameters:
+    controller: baseline       # or default (the shipped policy) or a policy .zip
+    config: ''
+    use_sim_time: true
+    report_every: 1000
+recorder_node:
+  ros__parameters:
+    output: runs/bag
+    use_sim_time: true

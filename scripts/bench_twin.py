@@ -1,0 +1,198 @@
+#!/usr/bin/env python3
+"""Twin throughput and timing over real DDS (this machine only: LOCALHOST discovery).
+
+Prints a markdown table of:
+- DDS round trip between two processes (the floor everything stands on);
+- lockstep: the full four-node loop (sim, LIDAR, policy) over one baseline episode on ``3d``,
+  steps/s and real-time factor;
+- realtime: ``--realtime-seconds`` at 100 Hz, the period's median and p99 deviation from
+  10 ms (as the odometry arrives) and the count of steps flown on the failsafe;
+- inference latency of the baseline and of a PPO policy with the thesis network (median, p99
+  per call, as the policy node calls it).
+
+    python scripts/bench_twin.py [--realtime-seconds 60] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 30))
+
+import rclpy  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
+
+from quad_sim.ros import common  # noqa: E402
+from quad_sim.ros import conversions as conv  # noqa: E402
+
+
+def start(*argv: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, *argv], start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def stop(p: subprocess.Popen) -> None:
+    if p.poll() is None:
+        os.killpg(p.pid, signal.SIGINT)
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+
+
+def echo_main() -> None:
+    rclpy.init()
+    node = Node('echo')
+    pub = node.create_publisher(Header, 'pong', common.STREAM)
+    node.create_subscription(Header, 'ping', pub.publish, common.STREAM)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    rclpy.try_shutdown()
+
+
+def spin_until(node: Node, done, timeout: float) -> None:
+    end = time.monotonic() + timeout
+    while not done():
+        if time.monotonic() > end:
+            raise TimeoutError('benchmark timed out')
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def round_trip(node: Node, count: int) -> np.ndarray:
+    echo = start(__file__, '--echo')
+    got: list[float] = []
+    pub = node.create_publisher(Header, 'ping', common.STREAM)
+    node.create_subscription(Header, 'pong', lambda m: got.append(time.perf_counter()),
+                             common.STREAM)
+    try:
+        spin_until(node, lambda: pub.get_subscription_count() > 0, 60)
+        pub.publish(Header())
+        spin_until(node, lambda: len(got) > 0, 60)  # warm, and both sides matched
+        times = []
+        for _ in range(count):
+            n, t0 = len(got), time.perf_counter()
+            pub.publish(Header())
+            spin_until(node, lambda n=n: len(got) > n, 10)
+            times.append(got[-1] - t0)
+        return 1e3 * np.array(times)
+    finally:
+        stop(echo)
+
+
+def lockstep(node: Node) -> tuple[int, float]:
+    status: list[tuple[float, dict]] = []
+    node.create_subscription(conv.DiagnosticStatus, common.STATUS,
+                             lambda m: status.append((time.perf_counter(),
+                                                      conv.status_values(m))), common.DEEP)
+    twin = start('-m', 'quad_sim.ros.twin', '--scenario', '3d', '--seed', '0')
+    try:
+        spin_until(node, lambda: twin.poll() is not None, 600)
+    finally:
+        stop(twin)
+    stepping = [(t, int(v['step'])) for t, v in status]
+    first = next(t for t, s in stepping if s == 1)
+    last_t, last_step = max(stepping, key=lambda x: x[1])
+    return last_step, (last_step - 1) / (last_t - first)
+
+
+def realtime(node: Node, seconds: float) -> tuple[np.ndarray, int]:
+    arrivals: list[float] = []
+    missed = {'n': 0}
+
+    def on_status(m):
+        missed['n'] = int(conv.status_values(m)['missed_commands'])
+
+    node.create_subscription(conv.Odometry, common.ODOM,
+                             lambda m: arrivals.append(time.perf_counter()), common.DEEP)
+    node.create_subscription(conv.DiagnosticStatus, common.STATUS, on_status, common.DEEP)
+    procs = [start('-m', f'quad_sim.ros.{n}', '--ros-args', *p) for n, p in (
+        ('path_node', ['-p', 'scenario:=3d', '-p', 'seed:=0']),
+        ('lidar_node', []), ('policy_node', []),
+        ('sim_node', ['-p', 'mode:=realtime']))]
+    try:
+        spin_until(node, lambda: len(arrivals) > 200, 60)  # running, discovery settled
+        n0, miss0 = len(arrivals), missed['n']
+        end = time.monotonic() + seconds
+        spin_until(node, lambda: time.monotonic() > end, seconds + 30)
+        period = np.diff(np.array(arrivals[n0:])) * 1e3
+        return period, missed['n'] - miss0
+    finally:
+        for p in procs:
+            stop(p)
+
+
+def inference() -> dict[str, np.ndarray]:
+    import dataclasses
+    import tempfile
+    from pathlib import Path
+
+    from quad_sim.core.control import BaselineController
+    from quad_train.controllers import PolicyController
+    from quad_train.train import TrainConfig
+    from quad_train.train import build_model
+    from quad_train.train import save_policy
+
+    obs = {'navigation': np.zeros((1, 17), np.float32),
+           'lidar': np.zeros((1, 1, 15, 15), np.float32)}
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        model = build_model(dataclasses.replace(TrainConfig.load('thesis'), n_envs=1),
+                            Path(tmp), None)
+        policy = PolicyController(save_policy(model, Path(tmp) / 'thesis'))
+        for name, ctl in (('baseline', BaselineController()), ('thesis CNN PPO', policy)):
+            for _ in range(50):
+                ctl.predict(obs)
+            times = []
+            for _ in range(2000):
+                t0 = time.perf_counter()
+                ctl.predict(obs)
+                times.append(time.perf_counter() - t0)
+            out[name] = 1e3 * np.array(times)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--realtime-seconds', type=float, default=60.0)
+    parser.add_argument('--quick', action='store_true', help='10 s realtime, 200 round trips')
+    parser.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.echo:
+        return echo_main()
+    seconds = 10.0 if args.quick else args.realtime_seconds
+    rclpy.init()
+    node = Node('bench_twin')
+    rtt = round_trip(node, 200 if args.quick else 1000)
+    steps, rate = lockstep(node)
+    period, missed = realtime(node, seconds)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    latency = inference()
+    dev = np.abs(period - 10.0)
+    print(f'machine: {os.cpu_count()} cores; DDS: {os.environ.get("RMW_IMPLEMENTATION", "default")}'
+          ', SingleThreadedExecutor\n')
+    print('| measurement | value |\n|---|---|')
+    print(f'| DDS round trip, 2 processes | median {np.median(rtt):.3f} ms, '
+          f'p99 {np.percentile(rtt, 99):.3f} ms |')
+    print(f'| lockstep loop (sim, LIDAR, policy), baseline on 3d | {steps} steps at '
+          f'{rate:,.0f} steps/s = {rate * 0.01:.1f}x real time |')
+    print(f'| realtime 100 Hz over {seconds:.0f} s | period median {np.median(period):.2f} ms,'
+          f' |deviation| p99 {np.percentile(dev, 99):.2f} ms, {missed} failsafe steps |')
+    for name, lat in latency.items():
+        print(f'| inference, {name} | median {np.median(lat):.3f} ms, '
+              f'p99 {np.percentile(lat, 99):.3f} ms |')
+
+
+if __name__ == '__main__':
+    main()
