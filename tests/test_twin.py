@@ -98,3 +98,54 @@ def test_bad_parameter_is_a_clear_error_at_start(procs):
     path = procs.node('path_node', 'scenario:=4d')
     assert path.wait(60) == 2
     assert 'unknown scenario' in path.stdout.read()
+
+
+def test_policy_node_rejects_malformed_messages_and_keeps_answering(procs, watcher):
+    import numpy as np
+    from quad_sim.core import lidar
+    from quad_sim.core.dynamics import QuadState
+
+    commands = []
+    watcher.node.create_subscription(conv.JointState, common.COMMAND, commands.append,
+                                     common.DEEP)
+    path = watcher.node.create_publisher(conv.Path, common.PATH, common.LATCHED)
+    odom = watcher.node.create_publisher(conv.Odometry, common.ODOM, common.STREAM)
+    scan = watcher.node.create_publisher(conv.PointCloud2, common.SCAN, common.STREAM)
+    path.publish(conv.waypoints_to_path(np.array([[0.0, 0, 0], [50, 0, 0], [100, 0, 0]]),
+                                        conv.to_time(0)))
+    policy = procs.node('policy_node')
+    watcher.spin_until(lambda: odom.get_subscription_count() and scan.get_subscription_count(),
+                       60, 'the policy node')
+    cfg = lidar.LidarConfig()
+    stamp = conv.to_time(0.0)
+    good_odom = conv.state_to_odometry(QuadState.at_rest(np.zeros((1, 3))).x[0], stamp)
+    good_scan = conv.scan_to_cloud(np.full((15, 15), 25.0, np.float32), cfg.directions,
+                                   np.zeros(3), 25.0, stamp)
+    bad_odom = conv.state_to_odometry(QuadState.at_rest(np.zeros((1, 3))).x[0], stamp)
+    bad_odom.pose.pose.position.z = float('nan')
+    bad_scan = conv.scan_to_cloud(np.full((15, 15), 25.0, np.float32), cfg.directions,
+                                  np.zeros(3), 25.0, stamp)
+    bad_scan.data = bytes(bad_scan.data)[:100]
+
+    def send():
+        for msg in (bad_odom, bad_scan, good_odom, good_scan):
+            (odom if isinstance(msg, conv.Odometry) else scan).publish(msg)
+        return bool(commands)
+
+    # Re-send until answered: the first ones may go out before the node has matched us.
+    watcher.spin_until(send, 60, 'a command for a good state')
+    assert conv.command_to_forces(commands[0]).shape == (4,)
+    assert policy.poll() is None
+    policy.send_signal(2)
+    policy.wait(20)
+    log = policy.stdout.read()
+    assert 'rejected odometry' in log and 'rejected scan' in log
+
+
+def test_missing_policy_file_stops_the_twin_naming_the_node(procs):
+    twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', '3d',
+                        '--controller', '/nonexistent/model.zip', '--timeout', '100'])
+    out, _ = twin.communicate(timeout=150)
+    assert twin.returncode == 1
+    assert 'policy file not found: /nonexistent/model.zip' in out
+    assert 'policy_node exited with code 2' in out

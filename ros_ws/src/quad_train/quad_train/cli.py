@@ -18,6 +18,9 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     config = SimConfig.from_yaml(args.config) if args.config else SimConfig()
     controller = load_controller(args.controller, config)
+    trained = getattr(controller, 'sim_config', None)
+    if trained is not None and not args.config:
+        config = trained  # fly a policy with the action space and reward it was trained on
     start = time.perf_counter()
     results = evaluate(controller, args.scenario, args.episodes, args.seed, config, args.out,
                        progress=not args.quiet, label=args.controller)

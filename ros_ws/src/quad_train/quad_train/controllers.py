@@ -31,6 +31,17 @@ class Controller(Protocol):
     ) -> tuple[np.ndarray, object]: ...
 
 
+def _run_sim_config(model_file: Path) -> SimConfig | None:
+    """The simulator config a policy was trained with: ``config.yaml`` of its run folder
+    (beside the model, or one up for a checkpoint), if there is one."""
+    from quad_train.train import TrainConfig
+
+    for folder in (model_file.parent, model_file.parent.parent):
+        if (folder / 'config.yaml').is_file():
+            return TrainConfig.load(folder / 'config.yaml').sim
+    return None
+
+
 class PolicyController:
     """An SB3 PPO policy with the observation normalisation it was trained with.
 
@@ -39,6 +50,9 @@ class PolicyController:
         normalize_file: the pickled ``VecNormalize`` beside it (default
             ``<model stem>_vecnormalize.pkl`` or ``vecnormalize.pkl`` in the same folder, if
             present).
+
+    ``sim_config`` is the simulator config of its training run (``config.yaml`` of the run
+    folder), or None: the action space and reward a policy flies with are part of it.
     """
 
     def __init__(self, model_file: str | Path, normalize_file: str | Path | None = None):
@@ -51,6 +65,7 @@ class PolicyController:
             self.model = PPO.load(model_file, device='cpu')
         except Exception as err:  # SB3 raises many types for a corrupt zip
             raise ValueError(f'cannot load policy {model_file}: {err}') from err
+        self.sim_config = _run_sim_config(model_file)
         self.obs_rms = None
         self.clip_obs = np.inf
         self.epsilon = 1e-8

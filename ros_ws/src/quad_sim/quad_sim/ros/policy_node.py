@@ -48,6 +48,13 @@ class PolicyNode(Node):
         self.report_every = common.declare(self, 'report_every', 1000,
                                            'log latency statistics every N commands')
         self.controller = load(name, self.config)
+        trained = getattr(self.controller, 'sim_config', None)
+        if trained is not None and not self.get_parameter('config').value:
+            self.config = trained  # a policy flies the action space it was trained with
+        elif trained is not None and trained.action != self.config.action:
+            raise ValueError(
+                f'controller {name} was trained with {trained.action!r} actions but the config '
+                f'says {self.config.action!r}: leave config empty or use its run config.yaml')
         self.dt = self.config.params.step_size
         self.path: QPMI | None = None
         self.states: dict[tuple[int, int], np.ndarray] = {}

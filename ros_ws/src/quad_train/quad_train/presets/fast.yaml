@@ -10,7 +10,7 @@ stages:
   - {scenarios: [3d, 3d-obstacles], weights: [0.3, 0.7], steps: 27000000}
 sim:
   action: rate_command
-  reward: {progress_coef: 1.0, crash_penalty: -50.0}
+  reward: {progress_coef: 1.0, crash_penalty: -500.0}
 policy: {extractor: flat, pi: [256, 128, 64], vf: [256, 128, 64], activation: tanh}
 ppo:
   n_steps: 256
