@@ -1,0 +1,119 @@
+#!/usr/bin/env python3
+"""Ship a trained policy: copy it into policies/<name>, evaluate it like the thesis, and write
+its model card (preset, steps, wall time, hardware, the evaluation table, the training curve).
+
+    python scripts/ship_policy.py runs/fast/model.zip --name default [--runs runs/a runs/b]
+        [--episodes-train 100 --episodes-unseen 50]
+
+``--runs`` lists the run folders whose TensorBoard logs and metadata make up the training
+(a run resumed into a new folder has two); by default the model's own run folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use('Agg')
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from quad_sim.core.scenarios import TRAINING  # noqa: E402
+from quad_sim.core.scenarios import UNSEEN  # noqa: E402
+from quad_train.controllers import PolicyController  # noqa: E402
+from quad_train.evaluate import evaluate  # noqa: E402
+from quad_train.evaluate import results_table  # noqa: E402
+from quad_train.evaluate import write_report  # noqa: E402
+
+
+def curve(runs: list[Path], tag: str) -> tuple[np.ndarray, np.ndarray]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    steps, values = [], []
+    for run in runs:
+        for events in sorted((run / 'tb').glob('*/events.*')):
+            acc = EventAccumulator(str(events), size_guidance={'scalars': 0})
+            acc.Reload()
+            if tag in acc.Tags()['scalars']:
+                for e in acc.Scalars(tag):
+                    steps.append(e.step)
+                    values.append(e.value)
+    order = np.argsort(steps)
+    return np.array(steps)[order], np.array(values)[order]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('model', type=Path)
+    parser.add_argument('--name', default='default')
+    parser.add_argument('--runs', type=Path, nargs='+', default=None)
+    parser.add_argument('--episodes-train', type=int, default=100)
+    parser.add_argument('--episodes-unseen', type=int, default=50)
+    parser.add_argument('--seed', type=int, default=0)
+    args = parser.parse_args()
+    runs = args.runs or [args.model.parent if (args.model.parent / 'config.yaml').is_file()
+                         else args.model.parent.parent]
+    out = Path('policies') / args.name
+    out.mkdir(parents=True, exist_ok=True)
+    stats = Path(str(args.model.with_suffix('')) + '_vecnormalize.pkl')
+    shutil.copy(args.model, out / 'model.zip')
+    shutil.copy(stats, out / 'model_vecnormalize.pkl')
+    shutil.copy(runs[-1] / 'config.yaml', out / 'config.yaml')
+    controller = PolicyController(out / 'model.zip')
+    config = controller.sim_config
+    start = time.perf_counter()
+    results = evaluate(controller, list(TRAINING), args.episodes_train, args.seed, config,
+                       progress=True)
+    results |= evaluate(controller, list(UNSEEN), args.episodes_unseen, args.seed, config,
+                        progress=True)
+    eval_s = time.perf_counter() - start
+    write_report(results, out / 'evaluation', args.name, config)
+    (out / 'evaluation' / 'results.md').write_text(results_table(results, args.name) + '\n')
+    metadata = [json.loads((r / 'metadata.json').read_text()) for r in runs]
+    steps = metadata[-1]['steps']
+    wall = sum(m['wall_time_s'] for m in metadata)
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for tag, label in (('rollout/success_rate', 'success rate'),
+                       ('rollout/path_progress', 'path progress')):
+        x, y = curve(runs, tag)
+        ax.plot(x / 1e6, y, label=label)
+    ax.set_xlabel('environment steps [M]')
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title('Training episodes (last 200, all scenarios of the stage)')
+    fig.tight_layout()
+    fig.savefig(out / 'training_curve.png', dpi=110)
+    machine = metadata[-1]['machine']
+    card = f"""# Policy `{args.name}`
+
+- preset: `{metadata[-1]['preset']}` (config: `config.yaml`), seed {metadata[-1]['seed']}
+- training: {steps:,} environment steps in {wall / 3600:.2f} h wall time
+  ({', '.join(str(r) for r in runs)}; git {metadata[-1]['git_commit']})
+- hardware: {machine['cpus']} CPU cores ({machine['processor']}), torch {machine['torch']},
+  no GPU
+- files: `model.zip` (SB3 PPO), `model_vecnormalize.pkl` (observation statistics)
+
+## Evaluation ({args.episodes_train} episodes per training scenario, {args.episodes_unseen}
+per unseen one, seed {args.seed}; {eval_s:.0f} s)
+
+{results_table(results, args.name)}
+
+Figures: `evaluation/ape.png`, `evaluation/trajectories_<scenario>.png`.
+
+## Training curve
+
+![training curve](training_curve.png)
+"""
+    (out / 'MODEL_CARD.md').write_text(card)
+    print(card)
+
+
+if __name__ == '__main__':
+    main()
