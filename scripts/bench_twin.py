@@ -180,8 +180,8 @@ def main() -> None:
     rclpy.try_shutdown()
     latency = inference()
     dev = np.abs(period - 10.0)
-    print(f'machine: {os.cpu_count()} cores; DDS: {os.environ.get("RMW_IMPLEMENTATION", "default")}'
-          ', SingleThreadedExecutor\n')
+    rmw = os.environ.get('RMW_IMPLEMENTATION', 'default RMW (Fast DDS)')
+    print(f'machine: {os.cpu_count()} cores; {rmw}, SingleThreadedExecutor\n')
     print('| measurement | value |\n|---|---|')
     print(f'| DDS round trip, 2 processes | median {np.median(rtt):.3f} ms, '
           f'p99 {np.percentile(rtt, 99):.3f} ms |')

@@ -95,7 +95,8 @@ def test_euler_form_matches_quaternion_integration():
     h = 1e-6
     params = QuadParams(step_size=h)
     nxt = QuadState(dynamics.step(x, forces, params))
-    assert (nxt.position - QuadState(x).position) / h == pytest.approx(eta_dot[:, :3], rel=1e-4, abs=1e-5)
+    pos_rate = (nxt.position - QuadState(x).position) / h
+    assert pos_rate == pytest.approx(eta_dot[:, :3], rel=1e-4, abs=1e-5)
     d_euler = frames.ssa(nxt.euler - euler) / h
     assert d_euler == pytest.approx(eta_dot[:, 3:], rel=1e-4, abs=1e-5)
     assert (nxt.nu - nu) / h == pytest.approx(nu_dot, rel=1e-4, abs=1e-4)

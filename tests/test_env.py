@@ -116,7 +116,7 @@ def test_free_fall_ends_by_reward_below_min_and_time_limit_truncates():
     assert term and info['end_reason'] == 'reward_below_min'
     short = QuadPathColavEnv('3d', SimConfig(reward=RewardConfig(max_steps=5)))
     short.reset(seed=0)
-    for k in range(5):
+    for _ in range(5):
         _, _, term, trunc, info = short.step(HOVER_ACTION)
     assert trunc and not term and info['end_reason'] == 'time_limit'
 

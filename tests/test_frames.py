@@ -28,7 +28,8 @@ def test_quaternion_matrix_is_rz_ry_rx(euler):
 def test_rotate_matches_matrix(euler):
     v = np.random.default_rng(2).normal(size=(50, 3))
     q = frames.euler_to_quat(euler)
-    assert frames.rotate(q, v) == pytest.approx(np.einsum('nij,nj->ni', frames.quat_to_matrix(q), v))
+    by_matrix = np.einsum('nij,nj->ni', frames.quat_to_matrix(q), v)
+    assert frames.rotate(q, v) == pytest.approx(by_matrix)
 
 
 def test_ned_enu_round_trip():

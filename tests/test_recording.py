@@ -12,13 +12,13 @@ from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores
 from rosbags.typesys import get_typestore
-from ros_harness import Processes
-from ros_harness import Watcher
-from ros_harness import new_domain
 
 from quad_sim.ros import bag
 from quad_sim.ros import common
 from quad_sim.ros import conversions as conv
+from ros_harness import Processes
+from ros_harness import Watcher
+from ros_harness import new_domain
 
 EXECUTABLES = ('sim_node', 'path_node', 'lidar_node', 'policy_node', 'recorder_node',
                'replay', 'report', 'twin')

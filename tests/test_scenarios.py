@@ -128,7 +128,7 @@ def test_yaml_scenario_with_generator_and_seed_fixes_the_layout(tmp_path):
 
 @pytest.mark.parametrize('text, message', [
     ('waypoints: [[0, 0, 0], [1, 0, 0]]\n', 'n >= 3'),
-    ('path: {n_waypoint: 5}\n', "unknown key"),
+    ('path: {n_waypoint: 5}\n', 'unknown key'),
     ('path: {n_waypoints: five}\n', 'n_waypoints: expected an integer'),
     ('waypoints: [[0,0,0],[1,0,0],[2,0,0]]\nspheres: [{center: [1, 2], radius: 1}]\n', 'spheres'),
     ('waypoints: [[0,0,0],[1,0,0],[2,0,0]]\nstart_offset_m: [5, 1]\n', 'start_offset_m'),

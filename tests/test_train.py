@@ -36,7 +36,10 @@ def test_thesis_preset_builds_the_thesis_network(tmp_path):
     assert [c.stride for c in convs] == [(1, 1), (2, 2), (2, 2)]
     assert all(c.padding == (2, 2) and c.padding_mode == 'circular' for c in convs)
     assert policy.features_extractor.features_dim == 17 + 16
-    linears = lambda net: [tuple(m.weight.shape) for m in net if isinstance(m, torch.nn.Linear)]
+
+    def linears(net):
+        return [tuple(m.weight.shape) for m in net if isinstance(m, torch.nn.Linear)]
+
     assert linears(policy.mlp_extractor.policy_net) == [(128, 33), (64, 128), (32, 64)]
     assert linears(policy.mlp_extractor.value_net) == [(128, 33), (64, 128), (32, 64)]
     assert tuple(policy.action_net.weight.shape) == (4, 32)

@@ -4,15 +4,15 @@ import sys
 
 import numpy as np
 import pytest
-from ros_harness import Processes
-from ros_harness import Watcher
-from ros_harness import new_domain
 
 from quad_sim.core.config import SimConfig
 from quad_sim.core.control import BaselineController
 from quad_sim.ros import common
 from quad_sim.ros import conversions as conv
 from quad_train.env import QuadPathColavEnv
+from ros_harness import Processes
+from ros_harness import Watcher
+from ros_harness import new_domain
 
 
 @pytest.fixture
@@ -102,6 +102,7 @@ def test_bad_parameter_is_a_clear_error_at_start(procs):
 
 def test_policy_node_rejects_malformed_messages_and_keeps_answering(procs, watcher):
     import numpy as np
+
     from quad_sim.core import lidar
     from quad_sim.core.dynamics import QuadState
 

@@ -50,7 +50,8 @@ def _train(args: argparse.Namespace) -> int:
         config = _truncated(config, args.total_steps)
     if out is None:
         scenario = config.stages[-1].scenarios[-1]
-        out = Path('runs') / f'{scenario}__{config.name}__{config.seed}__{time.strftime("%Y%m%d-%H%M%S")}'
+        stamp = time.strftime('%Y%m%d-%H%M%S')
+        out = Path('runs') / f'{scenario}__{config.name}__{config.seed}__{stamp}'
     print(f'training {config.name}: {config.total_steps:,} steps in {len(config.stages)} '
           f'stage(s), {config.n_envs} envs; run folder {out}', file=sys.stderr)
     final = train(config, out, resume=args.resume, progress=not args.quiet)

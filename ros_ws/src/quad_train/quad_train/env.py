@@ -77,10 +77,12 @@ class QuadPathColavEnv(gym.Env):
     ## Arguments
     | argument | type | default | description |
     |----------|------|---------|-------------|
-    | scenario | str, path or ScenarioSpec | ``'3d'`` | built-in name (``simple-1d``, ``1d``, ``2d``, ``3d``, ``3d-obstacles``, ``sphere``, ``dead-end``, ``vertical``, ``horizontal``) or a YAML file |
+    | scenario | str, path or spec | ``'3d'`` | a built-in name (see below) or a YAML file |
     | config | SimConfig | thesis values | dynamics model, vehicle, LIDAR and reward settings |
     | render_mode | str or None | None | ``'rgb_array'`` for :meth:`render` |
 
+    Built-in scenarios: ``simple-1d``, ``1d``, ``2d``, ``3d``, ``3d-obstacles`` (training) and
+    ``sphere``, ``dead-end``, ``vertical``, ``horizontal`` (unseen).
     ``reset(options={'scenario': Scenario})`` flies a given layout instead of a drawn one.
 
     ## Version History

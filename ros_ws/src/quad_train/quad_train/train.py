@@ -196,7 +196,9 @@ def _machine() -> dict[str, Any]:
             'torch': torch.__version__, 'numpy': np.__version__}
 
 
-def _callbacks(config: TrainConfig, out_dir: Path, metadata: dict[str, Any], progress: bool):
+def _callbacks(  # noqa: C901 (three small callback classes that share the run's state)
+    config: TrainConfig, out_dir: Path, metadata: dict[str, Any], progress: bool
+):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Curriculum(BaseCallback):

@@ -42,7 +42,7 @@ def load_yaml(file: str | Path) -> dict[str, Any]:
     return data
 
 
-def _convert(value: Any, hint: Any, where: str) -> Any:
+def _convert(value: Any, hint: Any, where: str) -> Any:  # noqa: C901 (one case per type)
     origin = typing.get_origin(hint)
     if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(hint) if a is not type(None)]

@@ -266,7 +266,7 @@ class QuadState:
     def at_rest(
         cls, position: np.ndarray, euler: np.ndarray | None = None
     ) -> QuadState:
-        """Vehicles at rest at ``position`` (N, 3) with attitude ``euler`` (N, 3) (default level)."""
+        """Vehicles at rest at ``position`` (N, 3), attitude ``euler`` (N, 3) (default level)."""
         position = np.atleast_2d(np.asarray(position, dtype=float))
         x = np.zeros((position.shape[0], STATE_SIZE))
         x[:, POSITION] = position

@@ -3,15 +3,19 @@
 Frames: topics are in ENU ``map`` with the body FLU ``base_link`` (REP 103/105); the core works
 in NED/FRD, and :mod:`quad_sim.core.frames` is the only place that converts.
 
-| topic | type | content |
-|---|---|---|
-| ``odom`` | nav_msgs/Odometry | pose in ``map`` (ENU), twist in ``base_link`` (FLU) |
-| ``cmd/rotor_forces`` | sensor_msgs/JointState | ``effort`` = [F1..F4] in N, the model's sign: a rotor force acts along +z FRD, so *lift is negative* (hover -1.226 N); the stamp is that of the state it answers |
-| ``scan`` | sensor_msgs/PointCloud2 | organised 15 x 15 (rows elevation -90° to 90°, columns azimuth -168° to 168°), fields x, y, z (ENU ``map``) and range (m); no return: range +inf and x, y, z NaN (REP 117) |
-| ``path`` | nav_msgs/Path | the waypoints in ``map`` (the QPMI is rebuilt from them exactly) |
-| ``obstacles`` | visualization_msgs/MarkerArray | a DELETEALL, then one SPHERE per obstacle (scale = diameter) |
-| ``start_pose`` | geometry_msgs/PoseStamped | where the next episode starts |
-| ``episode/status`` | diagnostic_msgs/DiagnosticStatus | episode, step, progress, e, h, collision, reward, end reason |
+- ``odom``, nav_msgs/Odometry: pose in ``map`` (ENU), twist in ``base_link`` (FLU).
+- ``cmd/rotor_forces``, sensor_msgs/JointState: ``effort`` = [F1..F4] in N with the model's
+  sign (a rotor force acts along +z FRD, so *lift is negative*, hover -1.226 N), stamped with
+  the stamp of the state it answers.
+- ``scan``, sensor_msgs/PointCloud2: organised 15 x 15 (rows elevation -90° to 90°, columns
+  azimuth -168° to 168°), fields x, y, z (ENU ``map``) and range (m); no return: range +inf
+  and x, y, z NaN (REP 117).
+- ``path``, nav_msgs/Path: the waypoints in ``map`` (the QPMI is rebuilt from them exactly).
+- ``obstacles``, visualization_msgs/MarkerArray: a DELETEALL, then one SPHERE per obstacle
+  (scale = diameter).
+- ``start_pose``, geometry_msgs/PoseStamped: where the next episode starts.
+- ``episode/status``, diagnostic_msgs/DiagnosticStatus: episode, step, progress, e, h,
+  collision, reward, end reason, failsafe steps.
 
 Parsers raise :class:`MessageError` with what is wrong; nodes log it (throttled) and go on.
 """

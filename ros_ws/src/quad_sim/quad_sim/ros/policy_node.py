@@ -117,7 +117,8 @@ class PolicyNode(Node):
         action, _ = self.controller.predict({'navigation': nav, 'lidar': grid},
                                             deterministic=True)
         self.latency_ms.append(1e3 * (time.perf_counter() - start))
-        forces = actions_to_forces(np.asarray(action).reshape(1, 4), x[None, dynamics.ANGULAR_VELOCITY],
+        rates = x[None, dynamics.ANGULAR_VELOCITY]
+        forces = actions_to_forces(np.asarray(action).reshape(1, 4), rates,
                                    self.config)[0]
         msg = conv.forces_to_command(forces, stamp)
         self.last = (key, msg)
