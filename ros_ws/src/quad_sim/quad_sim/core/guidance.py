@@ -33,6 +33,8 @@ class Tracking:
         course_error (ndarray (N, K)): χ_e at each look-ahead, in [-1, 1].
         elevation_error (ndarray (N, K)): υ_e at each look-ahead, in [-1, 1].
         path_azimuth, path_elevation (ndarray (N,)): χ_p and υ_p at s, rad.
+        path_point, path_tangent (ndarray (N, 3)): p(s) and p'(s), the start of the next
+            call's closest-point step.
     """
 
     s: np.ndarray
@@ -44,6 +46,8 @@ class Tracking:
     elevation_error: np.ndarray
     path_azimuth: np.ndarray
     path_elevation: np.ndarray
+    path_point: np.ndarray
+    path_tangent: np.ndarray
 
 
 def serret_frenet_errors(
@@ -98,6 +102,7 @@ def track(
     velocity_ned: np.ndarray,
     s_hint: np.ndarray,
     lookaheads: tuple[float, ...] = LOOKAHEADS_M,
+    previous: Tracking | None = None,
 ) -> Tracking:
     """Closest point, path errors and look-ahead errors of N vehicles.
 
@@ -107,12 +112,17 @@ def track(
         velocity_ned (ndarray (N, 3)): world velocity, m/s.
         s_hint (ndarray (N,)): the previous closest s, m (0 at the start).
         lookaheads: Δ values, m.
+        previous: the tracking at ``s_hint`` (the last call's), if there is one: its path
+            point and tangent save evaluating them again (the result is the same).
     """
     # One Gauss-Newton iteration per call: seeded by the previous step's s (< 0.3 m behind),
     # the lag it leaves is about κ d δ / (1 - κ d) for curvature κ, distance d and step δ,
     # i.e. millimetres near the path and ~0.1 m of s at 15 m off a tight bend.
-    s = path.closest(position, s_hint, iterations=1)
-    point, azimuth, elevation_p = path.point_and_direction(s)
+    if previous is None:
+        s = path.closest(position, s_hint, iterations=1)
+    else:
+        s = path.gauss_newton_step(position, s_hint, previous.path_point, previous.path_tangent)
+    point, tangent, azimuth, elevation_p = path.point_and_direction(s)
     eps = serret_frenet_errors(position, point, azimuth, elevation_p)
     course, elevation = course_and_elevation(velocity_ned)
     chi_e, ups_e = lookahead_errors(
@@ -120,5 +130,6 @@ def track(
     )
     length = path.length if path.batch_size > 1 else path.length[0]
     return Tracking(
-        s, s / length, eps[:, 0], eps[:, 1], eps[:, 2], chi_e, ups_e, azimuth, elevation_p
+        s, s / length, eps[:, 0], eps[:, 1], eps[:, 2], chi_e, ups_e, azimuth, elevation_p,
+        point, tangent,
     )

@@ -69,14 +69,16 @@ def observe(
     ranges: np.ndarray,
     lookaheads: tuple[float, ...],
     max_range: float,
+    previous: Tracking | None = None,
 ) -> tuple[Tracking, np.ndarray, np.ndarray]:
     """The observation of N packed states ``x`` (N, 13), given the previous closest s
     ``s_hint`` (N,) and the LIDAR ranges (N, H, W): (tracking, navigation (N, 17),
-    closeness (N, 1, H, W) float32). The simulator and the ROS policy node both call this, so
-    a policy sees the same numbers in training and on the twin."""
+    closeness (N, 1, H, W) float32); ``previous`` is the tracking at ``s_hint``, if known (see
+    :func:`guidance.track`). The simulator and the ROS policy node both call this, so a policy
+    sees the same numbers in training and on the twin."""
     quat = x[:, dynamics.QUATERNION]
     velocity_ned = frames.rotate(quat, x[:, dynamics.VELOCITY])
-    tracking = track(path, x[:, dynamics.POSITION], velocity_ned, s_hint, lookaheads)
+    tracking = track(path, x[:, dynamics.POSITION], velocity_ned, s_hint, lookaheads, previous)
     nav = navigation(x[:, dynamics.VELOCITY.start:], frames.quat_to_euler(quat), tracking)
     grid = closeness(ranges, max_range).astype(np.float32)[:, None]
     return tracking, nav, grid

@@ -164,14 +164,14 @@ class QPMI:
 
         ``χ_p = atan2(y', x')``, ``υ_p = atan2(-z', sqrt(x'² + y'²))`` (positive climbs).
         """
-        return self.point_and_direction(s)[1:]
+        return self.point_and_direction(s)[2:]
 
-    def point_and_direction(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """p(s) (*s.shape, 3) with χ_p and υ_p (each s.shape), from one evaluation."""
+    def point_and_direction(self, s: np.ndarray) -> tuple[np.ndarray, ...]:
+        """p(s) and p'(s) (*s.shape, 3) with χ_p and υ_p (each s.shape), from one evaluation."""
         point, d = self._evaluate(s, 1)
         azimuth = np.arctan2(d[..., 1], d[..., 0])
         elevation = np.arctan2(-d[..., 2], np.hypot(d[..., 0], d[..., 1]))
-        return point, azimuth, elevation
+        return point, d, azimuth, elevation
 
     def closest(
         self,
@@ -203,11 +203,17 @@ class QPMI:
             sq = np.sum((self.position(grid) - points[:, None, :]) ** 2, axis=-1)
             s = grid[np.arange(len(grid)), np.argmin(sq, axis=1)]
         for _ in range(iterations):
-            p, d = self._evaluate(s, 1)
-            step = np.sum((points - p) * d, axis=-1) / np.sum(d * d, axis=-1)
-            step = np.minimum(np.maximum(step, -MAX_STEP_M), MAX_STEP_M)
-            s = np.minimum(np.maximum(s + step, 0.0), length)
+            s = self.gauss_newton_step(points, s, *self._evaluate(s, 1))
         return s
+
+    def gauss_newton_step(
+        self, points: np.ndarray, s: np.ndarray, point: np.ndarray, tangent: np.ndarray
+    ) -> np.ndarray:
+        """One step of :meth:`closest` from s (N,), given p(s) and p'(s) (N, 3) there."""
+        length = self.length if self.batch_size > 1 else self.length[0]
+        step = np.sum((points - point) * tangent, axis=-1) / np.sum(tangent * tangent, axis=-1)
+        step = np.minimum(np.maximum(step, -MAX_STEP_M), MAX_STEP_M)
+        return np.minimum(np.maximum(s + step, 0.0), length)
 
 
 def generate_waypoints(

@@ -111,7 +111,8 @@ class BatchSimulator:
         self.path_end = np.zeros((n, 3))
         k = len(config.lookaheads)
         self.tracking = Tracking(*(np.zeros(n) for _ in range(5)), np.zeros((n, k)),
-                                 np.zeros((n, k)), np.zeros(n), np.zeros(n))
+                                 np.zeros((n, k)), np.zeros(n), np.zeros(n),
+                                 np.zeros((n, 3)), np.zeros((n, 3)))
 
     @property
     def state(self) -> dynamics.QuadState:
@@ -160,9 +161,11 @@ class BatchSimulator:
         euler = frames.quat_to_euler(x[:, dynamics.QUATERNION])
         centers, radii = self.centers[rows], self.radii[rows]
         ranges = lidar.scan(pos, euler[:, 2], euler[:, 1], centers, radii, self.config.lidar)
+        # After a step the stored tracking is at the hint; after a reset (rows) it is stale.
         tracking, nav, grid = observe(
             self.paths if full else self.paths.take(rows), x, self.tracking.s[rows], ranges,
             self.config.lookaheads, self.config.lidar.max_range,
+            self.tracking if full else None,
         )
         self.ranges[rows] = ranges
         self.closeness[rows] = grid

@@ -61,7 +61,7 @@ class PolicyNode(Node):
         self.scans: dict[tuple[int, int], np.ndarray] = {}
         self.last: tuple[tuple[int, int], conv.JointState] | None = None
         self.last_tick: int | None = None
-        self.s = np.zeros(1)
+        self.tracking = None  # at the previous step, None at the start of an episode
         self.latency_ms: list[float] = []
         self.pub = self.create_publisher(conv.JointState, common.COMMAND, common.STREAM)
         self.create_subscription(conv.Path, common.PATH, self._on_path, common.LATCHED)
@@ -108,11 +108,12 @@ class PolicyNode(Node):
             return
         tick = round((key[0] + key[1] * 1e-9) / self.dt)
         if self.last_tick is None or tick != self.last_tick + 1:
-            self.s = np.zeros(1)  # a new episode
+            self.tracking = None  # a new episode: tracking restarts at s = 0
         self.last_tick = tick
-        tracking, nav, grid = observe(self.path, x[None], self.s, ranges[None],
-                                      self.config.lookaheads, self.config.lidar.max_range)
-        self.s = tracking.s
+        hint = np.zeros(1) if self.tracking is None else self.tracking.s
+        self.tracking, nav, grid = observe(self.path, x[None], hint, ranges[None],
+                                           self.config.lookaheads, self.config.lidar.max_range,
+                                           self.tracking)
         start = time.perf_counter()
         action, _ = self.controller.predict({'navigation': nav, 'lidar': grid},
                                             deterministic=True)
