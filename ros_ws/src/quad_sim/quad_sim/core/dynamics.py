@@ -120,26 +120,6 @@ def _wrench(forces: np.ndarray, params: QuadParams) -> tuple[np.ndarray, np.ndar
     return f1 + f2 + f3 + f4, moments
 
 
-def _nu_dot(
-    velocity: np.ndarray,
-    rates: np.ndarray,
-    thrust: np.ndarray,
-    moments: np.ndarray,
-    gravity_dir: np.ndarray,
-    params: QuadParams,
-    coriolis: bool,
-) -> np.ndarray:
-    """ν̇ (N, 6) from body velocity and rates (N, 3), the wrench, and the world z axis in body
-    coordinates ``gravity_dir`` (N, 3) (the third row of R)."""
-    accel = params.gravity * gravity_dir
-    accel[:, 2] += thrust / params.mass
-    if coriolis:
-        accel -= frames.cross(rates, velocity)
-    inertia = np.asarray(params.inertia)
-    ang_accel = (moments - frames.cross(rates, rates * inertia)) / inertia
-    return np.concatenate((accel, ang_accel), axis=-1)
-
-
 def derivative(
     eta: np.ndarray,
     nu: np.ndarray,
@@ -162,14 +142,17 @@ def derivative(
     """
     coriolis = _check_model(model)
     eta, nu, forces = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (eta, nu, forces))
-    euler = eta[:, 3:6]
-    rotation = frames.euler_to_matrix(euler)
-    velocity, rates = nu[:, 0:3], nu[:, 3:6]
-    pos_dot = np.einsum('nij,nj->ni', rotation, velocity)
-    euler_dot = np.einsum('nij,nj->ni', frames.euler_rate_matrix(euler[:, 0], euler[:, 1]), rates)
+    # The same equations as the integrator's (one implementation of the physics), evaluated
+    # at the attitude these Euler angles describe; Θ̇ = T(Θ) ω on top.
+    x = QuadState.at_rest(eta[:, :3], eta[:, 3:6]).x
+    x[:, VELOCITY.start:] = nu
     thrust, moments = _wrench(forces, params)
-    nu_dot = _nu_dot(velocity, rates, thrust, moments, rotation[:, 2, :], params, coriolis)
-    return np.concatenate((pos_dot, euler_dot), axis=-1), nu_dot
+    inertia = np.asarray(params.inertia)
+    x_dot = _packed_derivative(np.ascontiguousarray(x.T), thrust / params.mass,
+                               np.ascontiguousarray((moments / inertia).T), params, coriolis).T
+    euler_dot = np.einsum('nij,nj->ni', frames.euler_rate_matrix(eta[:, 3], eta[:, 4]),
+                          nu[:, 3:6])
+    return np.concatenate((x_dot[:, POSITION], euler_dot), axis=-1), x_dot[:, VELOCITY.start:]
 
 
 def _packed_derivative(
