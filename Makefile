@@ -26,12 +26,14 @@ $(VENV)/.installed: $(VENV)/.deps $(SOURCES)
 
 # The shipped controller: the baseline until a trained policy ships in policies/default.
 CONTROLLER ?= $(if $(wildcard policies/default/model.zip),default,baseline)
+# A policy flies with the simulator config it was trained with (action space, reward).
+SIM_CONFIG := $(if $(filter default,$(CONTROLLER)),--config policies/default/sim.yaml,)
 
 # The twin in lockstep on the default obstacle scenario, recorded, then its report.
 demo: $(VENV)/.installed
 	rm -rf runs/demo
 	AMENT_PREFIX_PATH=$(abspath $(VENV)) $(VENV)/bin/twin --scenario 3d-obstacles --seed 0 \
-		--controller $(CONTROLLER) --record runs/demo/bag
+		--controller $(CONTROLLER) $(SIM_CONFIG) --record runs/demo/bag
 	$(VENV)/bin/report runs/demo/bag --out runs/demo
 
 # The thesis's evaluation table for the shipped controller on every scenario.

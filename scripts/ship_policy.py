@@ -23,6 +23,7 @@ matplotlib.use('Agg')
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import yaml  # noqa: E402
 
 from quad_sim.core.scenarios import TRAINING  # noqa: E402
 from quad_sim.core.scenarios import UNSEEN  # noqa: E402
@@ -65,6 +66,9 @@ def main() -> None:
     shutil.copy(args.model, out / 'model.zip')
     shutil.copy(stats, out / 'model_vecnormalize.pkl')
     shutil.copy(runs[-1] / 'config.yaml', out / 'config.yaml')
+    # The simulator part alone, for the twin's nodes (their `config` parameter).
+    train_config = yaml.safe_load((out / 'config.yaml').read_text())
+    (out / 'sim.yaml').write_text(yaml.safe_dump(train_config['sim'], sort_keys=False))
     controller = PolicyController(out / 'model.zip')
     config = controller.sim_config
     start = time.perf_counter()
@@ -98,7 +102,9 @@ def main() -> None:
   ({', '.join(str(r) for r in runs)}; git {metadata[-1]['git_commit']})
 - hardware: {machine['cpus']} CPU cores ({machine['processor']}), torch {machine['torch']},
   no GPU
-- files: `model.zip` (SB3 PPO), `model_vecnormalize.pkl` (observation statistics)
+- files: `model.zip` (SB3 PPO), `model_vecnormalize.pkl` (observation statistics),
+  `config.yaml` (the training run's TrainConfig), `sim.yaml` (its SimConfig, for the twin:
+  `twin --controller default --config policies/default/sim.yaml`)
 
 ## Evaluation ({args.episodes_train} episodes per training scenario, {args.episodes_unseen}
 per unseen one, seed {args.seed}; {eval_s:.0f} s)
