@@ -8,7 +8,9 @@ dynamics, collision and episode-end rules as the Gymnasium env.
   node publishes ``/clock``, so the others run on sim time. Until that command comes, the
   state is re-sent every ``resend_period`` s of wall time (a late subscriber or a lost match
   cannot stall the loop; nodes answer a repeated stamp with the same command), and so is the
-  final state of an ended episode. Each episode's
+  final state of an ended episode. The first state of an episode waits for ``odom_subscribers``
+  subscribers and goes out twice before the loop starts, so a recorder or monitor that the
+  sim already sees has half a second to see the sim too: none misses a step. Each episode's
   clock starts at a whole second at least one second after the previous one ended, so a
   stamp that does not follow the previous one by one step marks a new episode.
 - ``realtime``: a 100 Hz wall-clock timer steps with the latest command. A command older than
@@ -28,7 +30,6 @@ import time
 import numpy as np
 from rclpy.clock import Clock
 from rclpy.clock import ClockType
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
@@ -68,6 +69,7 @@ class SimNode(Node):
         self.command: np.ndarray | None = None
         self.command_wall = -math.inf
         self.missed = 0
+        self.sends = 0
         self.odom_pub = self.create_publisher(conv.Odometry, common.ODOM, common.STREAM)
         self.status_pub = self.create_publisher(conv.DiagnosticStatus, common.STATUS,
                                                 common.STREAM)
@@ -118,6 +120,7 @@ class SimNode(Node):
         # A whole second at least one second later: every node sees the episode boundary.
         self.tick = (self.tick // 100 + 2) * 100 if self.episode else 0
         self.running = True
+        self.sends = 0  # of the current state
         self.end_reason = ''
         self.last_reward = 0.0
         self.get_logger().info(f'episode {self.episode} starts at t = {self.tick * self.dt:g} s')
@@ -145,10 +148,7 @@ class SimNode(Node):
         if self.mode == 'lockstep':
             self.clock_pub.publish(ClockMsg(clock=stamp))
         self.odom_pub.publish(conv.state_to_odometry(self.sim.x[0], stamp))
-        if self.mode == 'lockstep' and self.sim.steps[0] == 0:
-            # A subscriber we see may not see us yet; once all have acknowledged the first
-            # state, none can miss a later one.
-            self.odom_pub.wait_for_all_acked(Duration(seconds=5))
+        self.sends += 1
         tr = self.sim.tracking
         self.status_pub.publish(conv.status_message({
             'episode': self.episode, 'step': int(self.sim.steps[0]),
@@ -161,6 +161,7 @@ class SimNode(Node):
     def step(self, forces: np.ndarray) -> None:
         result = self.sim.step(forces[None, :])
         self.tick += 1
+        self.sends = 0
         self.last_reward = float(result.reward[0])
         reason = EndReason(int(result.reason[0]))
         if reason:
@@ -181,6 +182,10 @@ class SimNode(Node):
         if self.mode == 'realtime':
             self.command, self.command_wall = forces, time.monotonic()
         elif self.running and conv.stamp_key(msg.header.stamp) == conv.stamp_key(self.stamp):
+            # The first state goes out twice, a re-send period apart, before the loop runs: a
+            # subscriber we already see may not see us yet, and gets that time to match.
+            if self.sim.steps[0] == 0 and self.sends < 2:
+                return
             self.step(forces)
 
     def _resend(self) -> None:
