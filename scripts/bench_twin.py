@@ -100,10 +100,10 @@ def lockstep(node: Node) -> tuple[int, float]:
         spin_until(node, lambda: twin.poll() is not None, 600)
     finally:
         stop(twin)
-    stepping = [(t, int(v['step'])) for t, v in status]
-    first = next(t for t, s in stepping if s == 1)
+    stepping = [(t, int(v['step'])) for t, v in status if int(v['step']) > 0]
+    first_t, first_step = min(stepping, key=lambda x: x[1])
     last_t, last_step = max(stepping, key=lambda x: x[1])
-    return last_step, (last_step - 1) / (last_t - first)
+    return last_step, (last_step - first_step) / (last_t - first_t)
 
 
 def realtime(node: Node, seconds: float) -> tuple[np.ndarray, int]:

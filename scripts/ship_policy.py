@@ -34,19 +34,41 @@ from quad_train.evaluate import write_report  # noqa: E402
 
 
 def curve(runs: list[Path], tag: str) -> tuple[np.ndarray, np.ndarray]:
+    """A TensorBoard scalar over the runs; a run resumed into the next one is cut where the
+    next one starts."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    steps, values = [], []
+    per_run = []
     for run in runs:
+        points = []
         for events in sorted((run / 'tb').glob('*/events.*')):
             acc = EventAccumulator(str(events), size_guidance={'scalars': 0})
             acc.Reload()
             if tag in acc.Tags()['scalars']:
-                for e in acc.Scalars(tag):
-                    steps.append(e.step)
-                    values.append(e.value)
-    order = np.argsort(steps)
-    return np.array(steps)[order], np.array(values)[order]
+                points += [(e.step, e.value) for e in acc.Scalars(tag)]
+        per_run.append(sorted(points))
+    kept = []
+    for i, points in enumerate(per_run):
+        later = [p[0][0] for p in per_run[i + 1:] if p]
+        kept += [pt for pt in points if not later or pt[0] < min(later)]
+    steps, values = zip(*sorted(kept)) if kept else ((), ())
+    return np.array(steps), np.array(values)
+
+
+def plot_curve(runs: list[Path], file: Path) -> None:
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for tag, label in (('rollout/success_rate', 'success rate'),
+                       ('rollout/path_progress', 'path progress')):
+        x, y = curve(runs, tag)
+        ax.plot(x / 1e6, y, label=label)
+    ax.set_xlabel('environment steps [M]')
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title('Training episodes (last 200, all scenarios of the stage)')
+    fig.tight_layout()
+    fig.savefig(file, dpi=110)
+    plt.close(fig)
 
 
 def main() -> None:
@@ -82,18 +104,7 @@ def main() -> None:
     metadata = [json.loads((r / 'metadata.json').read_text()) for r in runs]
     steps = metadata[-1]['steps']
     wall = sum(m['wall_time_s'] for m in metadata)
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    for tag, label in (('rollout/success_rate', 'success rate'),
-                       ('rollout/path_progress', 'path progress')):
-        x, y = curve(runs, tag)
-        ax.plot(x / 1e6, y, label=label)
-    ax.set_xlabel('environment steps [M]')
-    ax.set_ylim(0, 1)
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title('Training episodes (last 200, all scenarios of the stage)')
-    fig.tight_layout()
-    fig.savefig(out / 'training_curve.png', dpi=110)
+    plot_curve(runs, out / 'training_curve.png')
     machine = metadata[-1]['machine']
     card = f"""# Policy `{args.name}`
 
