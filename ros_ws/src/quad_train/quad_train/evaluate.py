@@ -93,6 +93,8 @@ def run_episodes(
     reasons = np.zeros(episodes, dtype=np.int8)
     lengths = np.zeros(episodes, dtype=np.int64)
     start = time.perf_counter()
+    tty = sys.stderr.isatty()
+    lead, tail = ('\r', '') if tty else ('', '\n')
     t = 0
     for t in range(max_steps):
         actions, _ = controller.predict(
@@ -108,12 +110,14 @@ def run_episodes(
         reasons[ended] = result.reason[ended]
         lengths[ended] = t + 1
         running &= ~ended
-        if progress and (t % 500 == 0 or not running.any()):
-            print(f'\r  {spec.name}: step {t + 1}, {running.sum()} of {episodes} episodes '
-                  f'running, {time.perf_counter() - start:.0f} s', end='', file=sys.stderr)
+        if progress and (t % (500 if tty else 2000) == 0 or not running.any()):
+            # One updating line on a terminal, a line per report in a log file.
+            print(f'{lead}  {spec.name}: step {t + 1}, {running.sum()} of {episodes} '
+                  f'episodes running, {time.perf_counter() - start:.0f} s', end=tail,
+                  file=sys.stderr)
         if not running.any():
             break
-    if progress:
+    if progress and tty:
         print(file=sys.stderr)
     errors, running_log = errors[: t + 1], running_log[: t + 1]
     summary = metrics.summarize(final_progress, collided, errors, running_log,
