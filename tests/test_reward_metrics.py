@@ -13,10 +13,11 @@ CFG = RewardConfig()
 BETA = ray_weights(LidarConfig())
 
 
-def terms(chi=0.0, ups=0.0, rates=(0, 0, 0), closeness=None, ds=0.0, config=CFG):
+def terms(chi=0.0, ups=0.0, rates=(0, 0, 0), closeness=None, ds=0.0, collided=False,
+          config=CFG):
     c = np.zeros((1, 15, 15)) if closeness is None else closeness[None]
     return reward_terms(np.array([chi]), np.array([ups]), np.array([rates], float), c,
-                        np.array([ds]), config, BETA)
+                        np.array([ds]), np.array([collided]), config, BETA)
 
 
 def test_ray_weights_favour_ahead_and_level():

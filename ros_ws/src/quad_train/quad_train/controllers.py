@@ -66,9 +66,7 @@ class PolicyController:
         except Exception as err:  # SB3 raises many types for a corrupt zip
             raise ValueError(f'cannot load policy {model_file}: {err}') from err
         self.sim_config = _run_sim_config(model_file)
-        self.obs_rms = None
-        self.clip_obs = np.inf
-        self.epsilon = 1e-8
+        self.normalizer = None
         candidates = [normalize_file] if normalize_file is not None else [
             model_file.with_name(model_file.stem + '_vecnormalize.pkl'),
             model_file.with_name('vecnormalize.pkl'),
@@ -90,22 +88,17 @@ class PolicyController:
         except Exception as err:
             raise ValueError(f'cannot load normalisation stats {file}: {err}') from err
         if getattr(vec_normalize, 'norm_obs', False):
-            self.obs_rms = vec_normalize.obs_rms
-            self.clip_obs = vec_normalize.clip_obs
-            self.epsilon = vec_normalize.epsilon
-            self.norm_obs_keys = vec_normalize.norm_obs_keys
+            self.normalizer = vec_normalize  # its normalize_obs works without a wrapped env
+
+    @property
+    def obs_rms(self):
+        """The observation statistics of training (None when it normalised none)."""
+        return None if self.normalizer is None else self.normalizer.obs_rms
 
     def normalize(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        if self.obs_rms is None:
+        if self.normalizer is None:
             return observation
-        out = dict(observation)
-        for key in self.norm_obs_keys:
-            rms = self.obs_rms[key]
-            out[key] = np.clip(
-                (observation[key] - rms.mean) / np.sqrt(rms.var + self.epsilon),
-                -self.clip_obs, self.clip_obs,
-            ).astype(np.float32)
-        return out
+        return self.normalizer.normalize_obs(observation)
 
     def predict(
         self,
@@ -123,8 +116,7 @@ def load_controller(name: str, config: SimConfig | None = None) -> Controller:
     policy ``.zip``."""
     config = config if config is not None else SimConfig()
     if name == 'baseline':
-        return BaselineController(config.params, action=config.action,
-                                  rate_command=config.rate_command)
+        return BaselineController.for_config(config)
     if name == 'default':
         for folder in policy_dirs():
             if (folder / 'default' / 'model.zip').is_file():

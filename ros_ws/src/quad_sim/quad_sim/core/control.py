@@ -158,6 +158,12 @@ class BaselineController:
         self._chi = NAVIGATION_INDEX[f'chi_e_{tag}']
         self._ups = NAVIGATION_INDEX[f'upsilon_e_{tag}']
 
+    @classmethod
+    def for_config(cls, config, gains: BaselineGains = BaselineGains()) -> BaselineController:
+        """The baseline for a :class:`~quad_sim.core.config.SimConfig`: its vehicle and its
+        action space."""
+        return cls(config.params, gains, config.action, config.rate_command)
+
     def commands(self, navigation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Collective body z force (N,) (negative lifts) and body-rate targets (N, 3) for
         navigation observations (N, 17)."""

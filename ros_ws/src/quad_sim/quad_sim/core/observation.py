@@ -65,19 +65,19 @@ def navigation(nu: np.ndarray, euler: np.ndarray, tracking: Tracking) -> np.ndar
 def observe(
     path: QPMI,
     x: np.ndarray,
-    s_hint: np.ndarray,
     ranges: np.ndarray,
     lookaheads: tuple[float, ...],
     max_range: float,
     previous: Tracking | None = None,
 ) -> tuple[Tracking, np.ndarray, np.ndarray]:
-    """The observation of N packed states ``x`` (N, 13), given the previous closest s
-    ``s_hint`` (N,) and the LIDAR ranges (N, H, W): (tracking, navigation (N, 17),
-    closeness (N, 1, H, W) float32); ``previous`` is the tracking at ``s_hint``, if known (see
-    :func:`guidance.track`). The simulator and the ROS policy node both call this, so a policy
-    sees the same numbers in training and on the twin."""
+    """The observation of N packed states ``x`` (N, 13) with LIDAR ranges (N, H, W):
+    (tracking, navigation (N, 17), closeness (N, 1, H, W) float32). ``previous`` is the last
+    step's tracking, which seeds the closest-point search; None at the start of an episode,
+    where the search starts at s = 0. The simulator and the ROS policy node both call this, so
+    a policy sees the same numbers in training and on the twin."""
     quat = x[:, dynamics.QUATERNION]
     velocity_ned = frames.rotate(quat, x[:, dynamics.VELOCITY])
+    s_hint = np.zeros(len(x)) if previous is None else previous.s
     tracking = track(path, x[:, dynamics.POSITION], velocity_ned, s_hint, lookaheads, previous)
     nav = navigation(x[:, dynamics.VELOCITY.start:], frames.quat_to_euler(quat), tracking)
     grid = closeness(ranges, max_range).astype(np.float32)[:, None]

@@ -79,6 +79,7 @@ def reward_terms(
     rates: np.ndarray,
     closeness: np.ndarray,
     progress_m: np.ndarray,
+    collided: np.ndarray,
     config: RewardConfig,
     weights: np.ndarray,
 ) -> dict[str, np.ndarray]:
@@ -89,12 +90,13 @@ def reward_terms(
         rates (ndarray (N, 3)): body rates, rad/s.
         closeness (ndarray (N, n_el, n_az)): closeness grid.
         progress_m (ndarray (N,)): path gained this step, m.
+        collided (ndarray (N,) bool): the state is in collision (the crash penalty applies).
         config: weights.
         weights (ndarray (n_el, n_az)): β from :func:`ray_weights`.
 
     Returns:
-        dict of (N,) arrays: ``path``, ``smooth``, ``collision``, ``progress`` (the unweighted
-        terms) and ``total`` (the weighted sum).
+        dict of (N,) arrays: ``path``, ``smooth``, ``collision``, ``progress``, ``crash`` (the
+        unweighted terms) and ``total`` (the weighted sum).
     """
     r_pf = config.path_coef * (course_error**2 + elevation_error**2)
     r_s = -np.sum(np.where(np.abs(rates) > config.rate_threshold, rates * rates, 0.0), axis=-1)
@@ -104,6 +106,8 @@ def reward_terms(
     ratio *= ratio
     r_ca = -ratio.sum(axis=(-2, -1), dtype=np.float64) / weights.sum()
     r_prog = config.progress_coef * progress_m
+    r_crash = np.where(collided, config.crash_penalty, 0.0)
     lam = config.path_weight
-    total = lam * r_pf + r_s + (1.0 - lam) * r_ca + r_prog
-    return {'path': r_pf, 'smooth': r_s, 'collision': r_ca, 'progress': r_prog, 'total': total}
+    total = lam * r_pf + r_s + (1.0 - lam) * r_ca + r_prog + r_crash
+    return {'path': r_pf, 'smooth': r_s, 'collision': r_ca, 'progress': r_prog,
+            'crash': r_crash, 'total': total}

@@ -150,7 +150,6 @@ class BatchSimulator:
         self.x[rows] = dynamics.QuadState.at_rest(starts, euler).x
         self.steps[rows] = 0
         self.total_reward[rows] = 0.0
-        self.tracking.s[rows] = 0.0
         self._sense(rows)
 
     def _sense(self, rows: np.ndarray | slice) -> None:
@@ -161,9 +160,9 @@ class BatchSimulator:
         euler = frames.quat_to_euler(x[:, dynamics.QUATERNION])
         centers, radii = self.centers[rows], self.radii[rows]
         ranges = lidar.scan(pos, euler[:, 2], euler[:, 1], centers, radii, self.config.lidar)
-        # After a step the stored tracking is at the hint; after a reset (rows) it is stale.
+        # After a step the stored tracking seeds the search; rows are reset (a new episode).
         tracking, nav, grid = observe(
-            self.paths if full else self.paths.take(rows), x, self.tracking.s[rows], ranges,
+            self.paths if full else self.paths.take(rows), x, ranges,
             self.config.lookaheads, self.config.lidar.max_range,
             self.tracking if full else None,
         )
@@ -215,11 +214,11 @@ class BatchSimulator:
             self.x[:, dynamics.ANGULAR_VELOCITY],
             self.closeness[:, 0],
             tr.s - s_before,
+            self.collided,
             cfg.reward,
             self._weights,
         )
-        terms['crash'] = np.where(self.collided, cfg.reward.crash_penalty, 0.0)
-        reward = terms.pop('total') + terms['crash']
+        reward = terms.pop('total')
         self.total_reward += reward
         self.steps += 1
         to_end = self.x[:, dynamics.POSITION] - self.path_end

@@ -30,8 +30,7 @@ from quad_sim.ros import conversions as conv
 def load(name: str, config):
     """The controller called ``name``; trained policies need the quad_train package."""
     if name == 'baseline':
-        return BaselineController(config.params, action=config.action,
-                                  rate_command=config.rate_command)
+        return BaselineController.for_config(config)
     try:
         from quad_train.controllers import load_controller
     except ImportError as err:
@@ -110,8 +109,7 @@ class PolicyNode(Node):
         if self.last_tick is None or tick != self.last_tick + 1:
             self.tracking = None  # a new episode: tracking restarts at s = 0
         self.last_tick = tick
-        hint = np.zeros(1) if self.tracking is None else self.tracking.s
-        self.tracking, nav, grid = observe(self.path, x[None], hint, ranges[None],
+        self.tracking, nav, grid = observe(self.path, x[None], ranges[None],
                                            self.config.lookaheads, self.config.lidar.max_range,
                                            self.tracking)
         start = time.perf_counter()
