@@ -20,7 +20,6 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from dataclasses import field
 
 import rclpy
 from rclpy.node import Node
@@ -35,7 +34,6 @@ class Child:
     name: str
     argv: list[str]
     process: subprocess.Popen | None = None
-    log: list[str] = field(default_factory=list)
 
     def start(self) -> None:
         # Its own process group: a signal reaches the node and anything it started.
