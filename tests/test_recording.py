@@ -1,5 +1,6 @@
 """Recording to MCAP, reading back with rosbags and the mcap reader, replay, report."""
 
+import itertools
 import os
 import subprocess
 import sys
@@ -138,12 +139,17 @@ def test_sigkill_leaves_complete_chunks_readable(tmp_path):
         watcher.spin_until(lambda: pub.get_subscription_count() > 0, 60, 'the recorder')
         x = np.zeros(13)
         x[3] = 1.0
-        for k in range(4000):  # ~3 MB: a dozen 256 KiB chunks
-            pub.publish(conv.state_to_odometry(x, conv.to_time(k * 0.01)))
-            if k % 200 == 0:
-                watcher.executor.spin_once(timeout_sec=0.01)
         file = tmp_path / 'killed' / 'killed_0.mcap'
-        watcher.spin_until(lambda: file.stat().st_size > 40_000, 60, 'chunks on disk')
+        sent = iter(range(10**6))
+
+        def several_chunks_on_disk() -> bool:
+            # A depth-10 queue drops messages under a burst, so publish until the file, not
+            # the count sent, shows a dozen compressed 256 KiB chunks.
+            for k in itertools.islice(sent, 200):
+                pub.publish(conv.state_to_odometry(x, conv.to_time(k * 0.01)))
+            return file.exists() and file.stat().st_size > 40_000
+
+        watcher.spin_until(several_chunks_on_disk, 120, 'chunks on disk')
         os.killpg(rec.pid, 9)
         rec.wait(10)
         records = bag.read(tmp_path / 'killed')
