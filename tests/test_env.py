@@ -114,6 +114,11 @@ def test_free_fall_ends_by_reward_below_min_and_time_limit_truncates():
         if term or trunc:
             break
     assert term and info['end_reason'] == 'reward_below_min'
+    endless = QuadPathColavEnv('3d', SimConfig(reward=RewardConfig(min_total=None)))
+    endless.reset(seed=0)
+    for _ in range(3000):  # ~3 s falling, well below -2000: no r_min now
+        _, reward, term, trunc, info = endless.step(np.ones(4, dtype=np.float32))
+        assert not (term or trunc)
     short = QuadPathColavEnv('3d', SimConfig(reward=RewardConfig(max_steps=5)))
     short.reset(seed=0)
     for _ in range(5):

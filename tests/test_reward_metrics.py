@@ -56,6 +56,16 @@ def test_total_weights_the_terms():
     assert t['total'][0] == pytest.approx(expected)
 
 
+def test_path_easing_scales_the_path_term_by_the_nearest_obstacle():
+    c = np.zeros((15, 15))
+    c[3, 11] = 0.75
+    free = terms(chi=0.5, config=RewardConfig(path_easing=0.8))
+    near = terms(chi=0.5, closeness=c, config=RewardConfig(path_easing=0.8))
+    assert free['total'][0] == pytest.approx(0.6 * free['path'][0] + free['collision'][0] * 0.4)
+    eased = 0.6 * (1 - 0.8 * 0.75) * near['path'][0]
+    assert near['total'][0] == pytest.approx(eased + 0.4 * near['collision'][0])
+
+
 def test_invalid_reward_config_is_rejected():
     with pytest.raises(ValueError, match='path_weight'):
         RewardConfig(path_weight=1.5)

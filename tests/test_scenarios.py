@@ -16,10 +16,10 @@ def draws(name, n=20):
 
 
 def test_all_scenarios_are_registered():
-    assert set(TRAINING + UNSEEN) == set(BUILTIN)
+    assert set(TRAINING + UNSEEN) | {'3d-walls'} == set(BUILTIN)
 
 
-@pytest.mark.parametrize('name', TRAINING + UNSEEN)
+@pytest.mark.parametrize('name', TRAINING + UNSEEN + ('3d-walls',))
 def test_every_scenario_starts_near_the_origin_heading_along_the_path(name):
     for sc in draws(name, 5):
         assert np.linalg.norm(sc.start_position - sc.waypoints[0]) <= 5.0 + 1e-9
@@ -70,6 +70,32 @@ def test_3d_obstacles_places_two_spheres_on_the_middle_third():
         gap = np.linalg.norm(sc.centers[0] - sc.centers[1])
         assert gap > sc.radii.sum()
         assert np.all(np.linalg.norm(sc.centers - sc.waypoints[-1], axis=1) > sc.radii)
+
+
+def test_walls_are_rows_of_touching_spheres_across_the_path():
+    walls = 0
+    for sc in draws('3d-walls', 40):
+        path = QPMI(sc.waypoints)
+        for r in np.unique(sc.radii):
+            row = sc.centers[sc.radii == r]
+            assert 4.0 <= r <= 8.0 and 1 <= len(row) <= 7
+            if len(row) == 1:
+                continue
+            walls += 1
+            gaps = np.linalg.norm(np.diff(row, axis=0), axis=1)
+            assert gaps == pytest.approx(np.full(len(row) - 1, 2 * r))  # touching, no slit
+            axis = (row[-1] - row[0]) / np.linalg.norm(row[-1] - row[0])
+            # The path crosses the row between its end centres, at right angles to it.
+            grid = np.arange(0.0, path.length[0], 0.005)
+            points = path.position(grid)
+            rel = points - row[0]
+            off_line = rel - np.outer(rel @ axis, axis)
+            k = np.argmin(np.linalg.norm(off_line, axis=1))
+            assert np.linalg.norm(off_line[k]) < 0.01
+            _, tangent, _, _ = path.point_and_direction(grid[k:k + 1])
+            assert abs(np.dot(tangent[0] / np.linalg.norm(tangent[0]), axis)) < 1e-3
+            assert -0.01 <= rel[k] @ axis <= (row[-1] - row[0]) @ axis + 0.01
+    assert walls > 20
 
 
 def test_unseen_geometry():
@@ -126,6 +152,14 @@ def test_yaml_scenario_with_generator_and_seed_fixes_the_layout(tmp_path):
     assert a.waypoints.shape == (5, 3)
 
 
+def test_yaml_scenario_with_walls(tmp_path):
+    file = tmp_path / 'walls.yaml'
+    file.write_text('name: walls\npath: {}\nrandom_spheres: {count: 1, radius: [3, 3], '
+                    'wall: [5, 5]}\n')
+    sc = get_scenario(file).sample(np.random.default_rng(0))
+    assert sc.radii == pytest.approx(np.full(5, 3.0))
+
+
 @pytest.mark.parametrize('text, message', [
     ('waypoints: [[0, 0, 0], [1, 0, 0]]\n', 'n >= 3'),
     ('path: {n_waypoint: 5}\n', 'unknown key'),
@@ -134,6 +168,7 @@ def test_yaml_scenario_with_generator_and_seed_fixes_the_layout(tmp_path):
     ('waypoints: [[0,0,0],[1,0,0],[2,0,0]]\nstart_offset_m: [5, 1]\n', 'start_offset_m'),
     ('- just a list\n', 'mapping'),
     ('{}\n', 'exactly one of path and waypoints'),
+    ('path: {}\nrandom_spheres: {wall: [0, 2]}\n', 'random_spheres.wall'),
 ])
 def test_invalid_yaml_scenarios_name_file_and_field(tmp_path, text, message):
     file = tmp_path / 'bad.yaml'

@@ -98,3 +98,22 @@ def test_corrupt_policy_file_is_a_clear_error(tmp_path):
     bad.write_bytes(b'not a zip')
     with pytest.raises(ValueError, match='cannot load policy'):
         PolicyController(bad)
+
+
+def test_stages_change_the_reward_and_a_checkpoint_flies_with_its_stages(tmp_path):
+    fast = TrainConfig.load('fast')
+    assert [fast.sim_at(k).reward.crash_penalty for k in range(4)] == [-50, -50, -500, -500]
+    last = fast.sim_at(3).reward
+    assert last.min_total is None and last.path_easing == 1.0 and last.progress_coef == 1.0
+    assert fast.sim_at(2) is fast.sim  # no changes: the run's own
+    with pytest.raises(ValueError, match=r'stages\[1\].reward: unknown key'):
+        dataclasses.replace(tiny_config(), stages=(Stage(('3d',), 1),
+                                                   Stage(('3d',), 1, reward={'crash': 1.0})))
+    with pytest.raises(ValueError, match=r'stages\[0\].reward: path_easing'):
+        dataclasses.replace(tiny_config(), stages=(Stage(('3d',), 1, reward={'path_easing': 2}),))
+    config = dataclasses.replace(tiny_config(), stages=(
+        Stage(('3d',), 256), Stage(('3d',), 256, reward={'crash_penalty': -7.0})))
+    train(config, tmp_path, progress=False)
+    first = PolicyController(tmp_path / 'checkpoints' / 'step_000000256.zip')
+    assert first.sim_config.reward.crash_penalty == config.sim.reward.crash_penalty
+    assert PolicyController(tmp_path / 'model.zip').sim_config.reward.crash_penalty == -7.0

@@ -84,6 +84,20 @@ def test_attributes_and_methods_follow_vec_env_api():
         env.step(np.zeros((3, 4)))
 
 
+def test_a_new_reward_applies_from_the_next_step():
+    same, changed = make_vec_env(2, '3d', seed=0), make_vec_env(2, '3d', seed=0)
+    same.reset(), changed.reset()
+    hover = np.zeros((2, 4))
+    assert np.array_equal(same.step(hover)[1], changed.step(hover)[1])
+    changed.set_attr('reward', RewardConfig(path_coef=-12.0))
+    assert changed.get_attr('reward')[0].path_coef == -12.0
+    _, r_same, _, i_same = same.step(hover)
+    _, r_changed, _, i_changed = changed.step(hover)
+    path = np.array([i['reward_path'] for i in i_same])
+    assert [i['reward_path'] for i in i_changed] == pytest.approx(2 * path)
+    assert r_changed - r_same == pytest.approx(0.6 * path)
+
+
 def test_works_under_vec_normalize():
     env = VecNormalize(make_vec_env(8, '3d-obstacles', seed=0), norm_obs_keys=['navigation'])
     env.reset()

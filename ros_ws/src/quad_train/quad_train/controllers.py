@@ -31,14 +31,15 @@ class Controller(Protocol):
     ) -> tuple[np.ndarray, object]: ...
 
 
-def _run_sim_config(model_file: Path) -> SimConfig | None:
-    """The simulator config a policy was trained with: ``config.yaml`` of its run folder
-    (beside the model, or one up for a checkpoint), if there is one."""
+def _run_sim_config(model_file: Path, steps: int) -> SimConfig | None:
+    """The simulator config a policy was trained with at ``steps``: that curriculum stage's, of
+    ``config.yaml`` of its run folder (beside the model, or one up for a checkpoint), if any."""
     from quad_train.train import TrainConfig
 
     for folder in (model_file.parent, model_file.parent.parent):
         if (folder / 'config.yaml').is_file():
-            return TrainConfig.load(folder / 'config.yaml').sim
+            config = TrainConfig.load(folder / 'config.yaml')
+            return config.sim_at(config.stage_at(max(steps - 1, 0)))
     return None
 
 
@@ -51,8 +52,9 @@ class PolicyController:
             ``<model stem>_vecnormalize.pkl`` or ``vecnormalize.pkl`` in the same folder, if
             present).
 
-    ``sim_config`` is the simulator config of its training run (``config.yaml`` of the run
-    folder), or None: the action space and reward a policy flies with are part of it.
+    ``sim_config`` is the simulator config of its training run where it stopped (``config.yaml``
+    of the run folder, at the curriculum stage of its last step), or None: the action space,
+    reward and episode limits a policy flies with are part of it.
     """
 
     def __init__(self, model_file: str | Path, normalize_file: str | Path | None = None):
@@ -65,7 +67,7 @@ class PolicyController:
             self.model = PPO.load(model_file, device='cpu')
         except Exception as err:  # SB3 raises many types for a corrupt zip
             raise ValueError(f'cannot load policy {model_file}: {err}') from err
-        self.sim_config = _run_sim_config(model_file)
+        self.sim_config = _run_sim_config(model_file, self.model.num_timesteps)
         self.normalizer = None
         candidates = [normalize_file] if normalize_file is not None else [
             model_file.with_name(model_file.stem + '_vecnormalize.pkl'),

@@ -35,6 +35,7 @@ import yaml
 from quad_sim.core.config import SimConfig
 from quad_sim.core.config import from_mapping
 from quad_sim.core.config import load_yaml
+from quad_sim.core.reward import RewardConfig
 from quad_sim.core.scenarios import ScenarioMix
 from quad_sim.core.scenarios import get_scenario
 
@@ -43,7 +44,8 @@ PRESET_DIR = Path(__file__).with_name('presets')
 
 @dataclass(frozen=True)
 class Stage:
-    """One curriculum stage: its scenarios (several = each episode draws one) and length."""
+    """One curriculum stage: its scenarios (several = each episode draws one), its length and,
+    optionally, changes to the run's reward for its duration."""
 
     scenarios: tuple[str, ...]
     """Scenario names or YAML files."""
@@ -51,12 +53,17 @@ class Stage:
     """Environment steps in this stage."""
     weights: tuple[float, ...] | None = None
     """Mixture weights of ``scenarios`` (default uniform)."""
+    reward: dict[str, Any] | None = None
+    """RewardConfig fields that replace the run's ``sim.reward`` ones in this stage."""
 
     def __post_init__(self) -> None:
         if not self.scenarios or self.steps < 1:
             raise ValueError(f'a stage needs scenarios and steps >= 1, got {self}')
         if self.weights is not None and len(self.weights) != len(self.scenarios):
             raise ValueError(f'stage {self.scenarios}: one weight per scenario')
+        if self.reward is not None and not isinstance(self.reward, dict):
+            raise ValueError(f'stage {self.scenarios}: reward must be a mapping of RewardConfig '
+                             f'fields, got {self.reward!r}')
 
     def scenario(self) -> Any:
         specs = tuple(get_scenario(s) for s in self.scenarios)
@@ -131,6 +138,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.n_envs < 1 or self.checkpoint_every < 1 or not self.stages:
             raise ValueError('n_envs and checkpoint_every must be >= 1 and stages non-empty')
+        for k in range(len(self.stages)):
+            self.sim_at(k)  # a bad reward override is an error now, not hours into a run
         if (self.n_envs * self.ppo.n_steps) % self.ppo.batch_size:
             raise ValueError(
                 f'n_envs * n_steps = {self.n_envs * self.ppo.n_steps} is not a multiple of '
@@ -145,6 +154,16 @@ class TrainConfig:
         """Index of the stage that step ``step`` falls in (the last one past the end)."""
         edges = np.cumsum([s.steps for s in self.stages])
         return int(min(np.searchsorted(edges, step, side='right'), len(self.stages) - 1))
+
+    def sim_at(self, stage: int) -> SimConfig:
+        """The simulator config of stage ``stage``: ``sim`` with the stage's reward changes."""
+        changes = self.stages[stage].reward
+        if not changes:
+            return self.sim
+        fields = {f.name: getattr(self.sim.reward, f.name)
+                  for f in dataclasses.fields(RewardConfig)}
+        reward = from_mapping(RewardConfig, {**fields, **changes}, f'stages[{stage}].reward')
+        return dataclasses.replace(self.sim, reward=reward)
 
     @classmethod
     def load(cls, preset_or_file: str | Path) -> TrainConfig:
@@ -213,6 +232,7 @@ def _callbacks(  # noqa: C901 (three small callback classes that share the run's
             if stage != self.stage:
                 self.stage = stage
                 self.training_env.set_attr('scenario', config.stages[stage].scenario())
+                self.training_env.set_attr('reward', config.sim_at(stage).reward)
             self.logger.record('curriculum/stage', stage)
 
         def _on_step(self) -> bool:

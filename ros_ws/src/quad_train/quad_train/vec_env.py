@@ -21,6 +21,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from quad_sim.core.config import SimConfig
+from quad_sim.core.reward import RewardConfig
 from quad_sim.core.scenarios import ScenarioSpec
 from quad_sim.core.scenarios import get_scenario
 from quad_sim.core.simulator import BatchSimulator
@@ -33,7 +34,8 @@ class QuadVecEnv(VecEnv):
     Args:
         num_envs: N.
         scenario: scenario name, YAML file or spec, shared by all vehicles (change it with
-            ``set_attr('scenario', ...)``: episodes that start afterwards use it).
+            ``set_attr('scenario', ...)``: episodes that start afterwards use it; likewise
+            ``set_attr('reward', RewardConfig(...))`` for the reward from the next step on).
         config: simulator configuration.
         seed: if given, ``seed(seed)`` is applied before the first reset.
     """
@@ -62,6 +64,15 @@ class QuadVecEnv(VecEnv):
     @scenario.setter
     def scenario(self, value: str | ScenarioSpec) -> None:
         self.scenario_spec = get_scenario(value)
+
+    @property
+    def reward(self) -> RewardConfig:
+        return self.config.reward
+
+    @reward.setter
+    def reward(self, value: RewardConfig) -> None:
+        self.sim.set_reward(value)
+        self.config = self.sim.config
 
     def _draw(self, rows: Iterable[int]) -> list:
         layouts = []

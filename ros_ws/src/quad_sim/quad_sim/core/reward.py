@@ -1,6 +1,6 @@
 """Reward and episode limits (thesis §3.5, Table 3.3; SPEC §7).
 
-Per step ``r = λ r_pf + r_s + (1 - λ) r_ca + r_prog`` with
+Per step ``r = λ_e r_pf + r_s + (1 - λ) r_ca + r_prog`` with
 
 - path following ``r_pf = c_pf (χ_e² + υ_e²)`` at the Δ = 3 m look-ahead (errors in [-1, 1]);
 - smoothness ``r_s = -Σ ω_i²`` over the body rates with ``|ω_i| > 4π`` rad/s;
@@ -12,6 +12,10 @@ Per step ``r = λ r_pf + r_s + (1 - λ) r_ca + r_prog`` with
 
 and, not in the thesis either (0 by default), a one-off ``crash_penalty`` on the step of a
 collision: with a reward that is negative at every step, ending early is otherwise cheap.
+
+``λ_e = λ (1 - k_e max_ij c_ij)`` eases the path term near obstacles (``path_easing`` k_e, 0 =
+thesis): an obstacle on the path forces a detour, and a full-strength path term pulls the vehicle
+back towards the obstacle the moment it is beside it.
 """
 
 from __future__ import annotations
@@ -39,12 +43,14 @@ class RewardConfig:
     """γ_c (d_max / 2 in the thesis)."""
     closeness_eps: float = 0.05
     """ε_c: floor of 1 - c in r_ca."""
+    path_easing: float = 0.0
+    """k_e: how much the nearest obstacle's closeness eases the path term (0 = thesis)."""
     progress_coef: float = 0.0
     """c_prog: reward per metre of path progress (0 = thesis)."""
     crash_penalty: float = 0.0
     """Reward added once on the step of a collision (0 = thesis)."""
-    min_total: float = -2000.0
-    """r_min: the episode ends when the summed reward falls below it."""
+    min_total: float | None = -2000.0
+    """r_min: the episode ends when the summed reward falls below it (None: never)."""
     max_steps: int = 10000
     """t_max: time limit, steps."""
     end_radius: float = 1.0
@@ -53,8 +59,9 @@ class RewardConfig:
     """A collision is a distance to a sphere's centre <= its radius + this, m."""
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.path_weight <= 1.0:
-            raise ValueError(f'path_weight must be in [0, 1], got {self.path_weight}')
+        for name in ('path_weight', 'path_easing'):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f'{name} must be in [0, 1], got {getattr(self, name)}')
         positive = ('lookahead', 'closeness_scale', 'closeness_eps', 'end_radius')
         for name in positive:
             if not getattr(self, name) > 0:
@@ -108,6 +115,7 @@ def reward_terms(
     r_prog = config.progress_coef * progress_m
     r_crash = np.where(collided, config.crash_penalty, 0.0)
     lam = config.path_weight
-    total = lam * r_pf + r_s + (1.0 - lam) * r_ca + r_prog + r_crash
+    eased = lam * (1.0 - config.path_easing * closeness.max(axis=(-2, -1)))
+    total = eased * r_pf + r_s + (1.0 - lam) * r_ca + r_prog + r_crash
     return {'path': r_pf, 'smooth': r_s, 'collision': r_ca, 'progress': r_prog,
             'crash': r_crash, 'total': total}

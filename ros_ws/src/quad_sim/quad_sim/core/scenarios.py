@@ -85,46 +85,74 @@ class PathGenerator:
 
 @dataclass(frozen=True)
 class SphereGenerator:
-    """Random spheres centred on the path (thesis §3.1, after Havenstrøm et al. 2021)."""
+    """Random obstacles on the path (thesis §3.1, after Havenstrøm et al. 2021).
+
+    Each obstacle is a sphere centred on the path or, with ``wall`` sizes above 1, a wall: a
+    row of touching spheres of one radius across the path at a random angle about it, crossing
+    the path at a random point along the row. A single on-path sphere can always be passed on
+    any side; a wall has to be flown over, under or round its end, as the unseen ``horizontal``
+    and ``vertical`` layouts demand.
+    """
 
     count: int = 2
-    """How many spheres."""
+    """How many obstacles."""
     radius: tuple[float, float] = (4.0, 10.0)
     """Uniform range of the radii, m."""
     between: tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)
-    """Range of the centres along the path, as fractions of its length."""
+    """Range of the obstacles' crossing points along the path, as fractions of its length."""
+    wall: tuple[int, int] = (1, 1)
+    """Uniform range of the spheres per obstacle (1 = a single sphere, the thesis)."""
     max_tries: int = 1000
-    """Rejection-sampling budget for non-overlapping spheres."""
+    """Rejection-sampling budget for non-overlapping obstacles."""
 
     def __post_init__(self) -> None:
         _check_range('random_spheres.radius', self.radius, (0.0, np.inf))
         _check_range('random_spheres.between', self.between, (0.0, 1.0))
+        _check_range('random_spheres.wall', self.wall, (1, np.inf))
         if self.count < 0:
             raise ValueError(f'random_spheres.count must be >= 0, got {self.count}')
 
     def sample(
         self, rng: np.random.Generator, path: QPMI, end: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``count`` spheres that overlap neither each other nor the end point."""
-        centers: list[np.ndarray] = []
-        radii: list[float] = []
+        """``count`` obstacles that overlap neither each other nor the end point."""
+        centers, radii = np.zeros((0, 3)), np.zeros(0)
+        placed = 0
         for _ in range(self.max_tries):
-            if len(centers) == self.count:
+            if placed == self.count:
                 break
-            s = rng.uniform(*self.between) * path.length[0]
-            c = path.position(np.array([s]))[0]
+            s = np.array([rng.uniform(*self.between) * path.length[0]])
+            point, tangent, _, _ = path.point_and_direction(s)
             r = rng.uniform(*self.radius)
-            clear_end = np.linalg.norm(c - end) > r
-            clear = all(np.linalg.norm(c - c2) > r + r2 for c2, r2 in zip(centers, radii))
-            if clear and clear_end:
-                centers.append(c)
-                radii.append(r)
-        if len(centers) < self.count:
+            c = self._row(rng, point[0], tangent[0], r) if self.wall[1] > 1 else point
+            clear_end = np.all(np.linalg.norm(c - end, axis=-1) > r)
+            apart = np.linalg.norm(c[:, None] - centers[None], axis=-1) > r + radii[None]
+            if clear_end and np.all(apart):
+                centers = np.concatenate((centers, c))
+                radii = np.concatenate((radii, np.full(len(c), r)))
+                placed += 1
+        if placed < self.count:
             raise ValueError(
-                f'could not place {self.count} non-overlapping spheres of radius {self.radius} '
+                f'could not place {self.count} non-overlapping obstacles of radius {self.radius} '
                 f'in {self.max_tries} tries: lower the count or the radii'
             )
-        return np.reshape(centers, (-1, 3)), np.asarray(radii, dtype=float)
+        return centers, radii
+
+    def _row(
+        self, rng: np.random.Generator, point: np.ndarray, tangent: np.ndarray, radius: float
+    ) -> np.ndarray:
+        """Centres (n, 3) of a wall of touching spheres across the path at ``point``."""
+        n = int(rng.integers(self.wall[0], self.wall[1] + 1))
+        t = tangent / np.linalg.norm(tangent)
+        side = np.cross(t, [0.0, 0.0, 1.0])
+        if np.linalg.norm(side) < 1e-6:  # a vertical path: any horizontal side will do
+            side = np.cross(t, [1.0, 0.0, 0.0])
+        side /= np.linalg.norm(side)
+        angle = rng.uniform(0.0, np.pi)
+        row = np.cos(angle) * side + np.sin(angle) * np.cross(t, side)
+        # Slots 2r apart, shifted so that the path crosses the row anywhere along it.
+        slots = np.arange(n) - (n - 1) / 2 + rng.uniform(-0.5, 0.5) * (n - 1)
+        return point + 2.0 * radius * slots[:, None] * row
 
 
 @dataclass(frozen=True)
@@ -163,15 +191,6 @@ class ScenarioSpec:
         object.__setattr__(self, 'sphere_centers', centers)
         object.__setattr__(self, 'sphere_radii', radii)
         _check_range(f'{self.name}.start_offset_m', self.start_offset_m, (0.0, np.inf))
-
-    @property
-    def max_waypoints(self) -> int:
-        return self.path.n_waypoints if self.path is not None else len(self.waypoints)
-
-    @property
-    def max_spheres(self) -> int:
-        extra = self.random_spheres.count if self.random_spheres is not None else 0
-        return len(self.sphere_radii) + extra
 
     def sample(self, rng: np.random.Generator) -> Scenario:
         """Draw one episode layout; all randomness comes from ``rng`` (and ``seed``)."""
@@ -263,6 +282,9 @@ def _builtin() -> dict[str, ScenarioSpec]:
         ScenarioSpec('2d', flat),
         ScenarioSpec('3d', PathGenerator()),
         ScenarioSpec('3d-obstacles', PathGenerator(), random_spheres=SphereGenerator()),
+        # Not the thesis's: single spheres and walls of up to 7 across 3D paths, for training.
+        ScenarioSpec('3d-walls', PathGenerator(),
+                     random_spheres=SphereGenerator(radius=(4.0, 8.0), wall=(1, 7))),
         ScenarioSpec('sphere', waypoints=helix,
                      sphere_centers=np.array([[0.0, 18.0, -20.0]]), sphere_radii=np.array([12.0])),
         ScenarioSpec('dead-end', waypoints=_straight(), sphere_centers=dead_end[0],
@@ -277,6 +299,7 @@ def _builtin() -> dict[str, ScenarioSpec]:
 
 BUILTIN: dict[str, ScenarioSpec] = _builtin()
 TRAINING: tuple[str, ...] = ('simple-1d', '1d', '2d', '3d', '3d-obstacles')
+"""The thesis's training scenarios (``3d-walls`` is the project's own, not among them)."""
 UNSEEN: tuple[str, ...] = ('sphere', 'dead-end', 'vertical', 'horizontal')
 
 

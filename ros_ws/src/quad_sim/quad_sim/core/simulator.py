@@ -10,7 +10,8 @@ Episode end, checked after every step, first match wins:
 1. ``collision``: distance to a sphere centre <= radius + safety radius (terminated);
 2. ``reached_end``: within ``end_radius`` of the last waypoint, or past the plane through it
    normal to the path (terminated);
-3. ``reward_below_min``: summed reward < r_min (terminated: a failure the task defines);
+3. ``reward_below_min``: summed reward < r_min, if set (terminated: a failure the task
+   defines);
 4. ``time_limit``: t >= t_max steps (truncated).
 """
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from dataclasses import replace
 from enum import IntEnum
 
 import numpy as np
@@ -31,6 +33,7 @@ from quad_sim.core.control import rate_command_to_forces
 from quad_sim.core.guidance import Tracking
 from quad_sim.core.observation import observe
 from quad_sim.core.path import QPMI
+from quad_sim.core.reward import RewardConfig
 from quad_sim.core.reward import ray_weights
 from quad_sim.core.reward import reward_terms
 from quad_sim.core.scenarios import Scenario
@@ -117,6 +120,11 @@ class BatchSimulator:
     @property
     def state(self) -> dynamics.QuadState:
         return dynamics.QuadState(self.x)
+
+    def set_reward(self, reward: RewardConfig) -> None:
+        """Reward and episode limits for every step from now on (a curriculum stage's)."""
+        self._reward_index = self.config.lookaheads.index(reward.lookahead)
+        self.config = replace(self.config, reward=reward)
 
     def reset(self, rows: Sequence[int], scenarios: Sequence[Scenario]) -> None:
         """Start new episodes on ``rows`` from the given layouts (at rest, level, on heading)."""
@@ -225,7 +233,8 @@ class BatchSimulator:
         at_end = np.sum(to_end * to_end, axis=1) <= cfg.reward.end_radius**2
         past_end = (tr.s >= self.paths.length - 1e-9) & (tr.along_track > 0.0)
         reached = at_end | past_end
-        below = self.total_reward < cfg.reward.min_total
+        floor = cfg.reward.min_total
+        below = self.total_reward < (floor if floor is not None else -np.inf)
         terminated = self.collided | reached | below
         truncated = ~terminated & (self.steps >= cfg.reward.max_steps)
         reason = np.select(

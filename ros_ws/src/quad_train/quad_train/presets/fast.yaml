@@ -1,13 +1,22 @@
 # The project's own recipe for this 2-core machine: collective thrust + body rates through
 # the baseline's inner loop (the thesis's own suggestion, §4.4), a progress reward and a crash
 # penalty, path following first and then obstacles mixed in, large PPO batches and an MLP on
-# the navigation vector plus the flattened closeness grid.
+# the navigation vector plus the flattened closeness grid. The stages are the shipped policy's
+# history, each change measured (policies/default/MODEL_CARD.md):
+#   1-2: a crash penalty of -50 (cheaper than a detour: the policy learnt to crash);
+#   3:   -500 (collisions 0.93-1.00 -> 0.43-0.67);
+#   4:   no r_min (most failed detours ended by it), the path term eased near obstacles, and
+#        walls of spheres across the path that must be flown over, under or round.
 name: fast
 seed: 0
 n_envs: 64
 stages:
-  - {scenarios: [2d, 3d], steps: 3000000}
-  - {scenarios: [3d, 3d-obstacles], weights: [0.3, 0.7], steps: 27000000}
+  - {scenarios: [2d, 3d], steps: 3000000, reward: {crash_penalty: -50.0}}
+  - {scenarios: [3d, 3d-obstacles], weights: [0.3, 0.7], steps: 15000000,
+     reward: {crash_penalty: -50.0}}
+  - {scenarios: [3d, 3d-obstacles], weights: [0.3, 0.7], steps: 30000000}
+  - {scenarios: [3d, 3d-obstacles, 3d-walls], weights: [0.2, 0.5, 0.3], steps: 30000000,
+     reward: {min_total: null, path_easing: 1.0}}
 sim:
   action: rate_command
   reward: {progress_coef: 1.0, crash_penalty: -500.0}
