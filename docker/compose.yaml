@@ -24,10 +24,10 @@ services:
     command: ros2 run quad_sim sim_node --ros-args -p mode:=lockstep -p odom_subscribers:=3
   lidar:
     <<: *node
-    command: ros2 run quad_sim lidar_node --ros-args -p use_sim_time:=true
+    command: ros2 run quad_sim lidar_node
   policy:
     <<: *node
-    command: ros2 run quad_sim policy_node --ros-args -p controller:=baseline -p use_sim_time:=true
+    command: ros2 run quad_sim policy_node --ros-args -p controller:=baseline
 
 networks:
   twin: {}

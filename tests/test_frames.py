@@ -50,6 +50,19 @@ def test_attitude_conversion_maps_body_axes(euler):
     assert np.abs(np.sum(back * q_ned, axis=1)) == pytest.approx(np.ones(50))
 
 
+def test_packed_state_conversion_is_the_per_part_conversions(euler):
+    rng = np.random.default_rng(5)
+    x = np.concatenate((rng.normal(size=(50, 3)), frames.euler_to_quat(euler),
+                        rng.normal(size=(50, 6))), axis=1)
+    y = frames.state_ned_frd_to_enu_flu(x)
+    assert y[:, 0:3] == pytest.approx(frames.ned_to_enu(x[:, 0:3]))
+    assert y[:, 3:7] == pytest.approx(frames.quat_ned_frd_to_enu_flu(x[:, 3:7]))
+    assert y[:, 7:10] == pytest.approx(frames.frd_to_flu(x[:, 7:10]))
+    assert y[:, 10:13] == pytest.approx(frames.frd_to_flu(x[:, 10:13]))
+    # Its own inverse exactly, quaternion sign included (two half turns squared: -1 · -1).
+    assert frames.state_enu_flu_to_ned_frd(y) == pytest.approx(x)
+
+
 def test_level_north_heading_is_yaw_90_deg_in_enu():
     q = frames.quat_ned_frd_to_enu_flu(frames.euler_to_quat(np.zeros(3)))
     # Facing north in ENU is yaw +90°: the FLU x axis maps to ENU y.

@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 import torch
+from stable_baselines3 import PPO
 
 from quad_train.controllers import PolicyController
 from quad_train.train import PPOConfig
@@ -104,16 +105,22 @@ def test_stages_change_the_reward_and_a_checkpoint_flies_with_its_stages(tmp_pat
     fast = TrainConfig.load('fast')
     assert [fast.sim_at(k).reward.crash_penalty for k in range(4)] == [-50, -50, -500, -500]
     last = fast.sim_at(3).reward
-    assert last.min_total is None and last.path_easing == 1.0 and last.progress_coef == 1.0
-    assert fast.sim_at(2) is fast.sim  # no changes: the run's own
+    assert last.min_total is None and last.progress_coef == 1.0
+    assert fast.sim_at(2) is fast.sim and fast.ppo_at(2) is fast.ppo  # no changes: the run's
+    assert fast.ppo_at(3) == dataclasses.replace(fast.ppo, gamma=0.999)
+    with pytest.raises(ValueError, match=r"ppo \['n_steps'\] cannot change"):
+        Stage(('3d',), 1, ppo={'n_steps': 8})
     with pytest.raises(ValueError, match=r'stages\[1\].reward: unknown key'):
         dataclasses.replace(tiny_config(), stages=(Stage(('3d',), 1),
                                                    Stage(('3d',), 1, reward={'crash': 1.0})))
     with pytest.raises(ValueError, match=r'stages\[0\].reward: path_easing'):
         dataclasses.replace(tiny_config(), stages=(Stage(('3d',), 1, reward={'path_easing': 2}),))
     config = dataclasses.replace(tiny_config(), stages=(
-        Stage(('3d',), 256), Stage(('3d',), 256, reward={'crash_penalty': -7.0})))
+        Stage(('3d',), 256), Stage(('3d',), 256, reward={'crash_penalty': -7.0},
+                                   ppo={'gamma': 0.9})))
     train(config, tmp_path, progress=False)
+    assert PPO.load(tmp_path / 'checkpoints' / 'step_000000256.zip').gamma == config.ppo.gamma
+    assert PPO.load(tmp_path / 'model.zip').gamma == 0.9
     first = PolicyController(tmp_path / 'checkpoints' / 'step_000000256.zip')
     assert first.sim_config.reward.crash_penalty == config.sim.reward.crash_penalty
     assert PolicyController(tmp_path / 'model.zip').sim_config.reward.crash_penalty == -7.0

@@ -10,15 +10,15 @@ sim_node:
     command_timeout: 0.1       # realtime: failsafe after this many seconds without a command
     resend_period: 0.5         # lockstep: re-send the waiting state this often (wall s)
     odom_subscribers: 2        # lockstep: lidar + policy (+1 per recorder or monitor)
+# The LIDAR and policy nodes stamp what they publish with the stamp of what they answer and
+# read no clock: on sim time, each /clock message would cost them a callback per step.
 lidar_node:
   ros__parameters:
     config: ''
-    use_sim_time: true
 policy_node:
   ros__parameters:
     controller: baseline       # or default (the shipped policy) or a policy .zip
     config: ''
-    use_sim_time: true
     report_every: 1000
 recorder_node:
   ros__parameters:

@@ -33,8 +33,7 @@ def generate_launch_description() -> LaunchDescription:
         Node(package='quad_sim', executable='sim_node',
              parameters=[{**common, 'mode': arg('mode'),
                           'odom_subscribers': PythonExpression(['2 + int(', recording, ')'])}]),
-        Node(package='quad_sim', executable='lidar_node',
-             parameters=[{**common, 'use_sim_time': lockstep}]),
+        Node(package='quad_sim', executable='lidar_node', parameters=[common]),
         Node(package='quad_sim', executable='policy_node',
-             parameters=[{**common, 'controller': arg('controller'), 'use_sim_time': lockstep}]),
+             parameters=[{**common, 'controller': arg('controller')}]),
     ])

@@ -45,7 +45,7 @@ PRESET_DIR = Path(__file__).with_name('presets')
 @dataclass(frozen=True)
 class Stage:
     """One curriculum stage: its scenarios (several = each episode draws one), its length and,
-    optionally, changes to the run's reward for its duration."""
+    optionally, changes to the run's reward and discounting for its duration."""
 
     scenarios: tuple[str, ...]
     """Scenario names or YAML files."""
@@ -55,15 +55,23 @@ class Stage:
     """Mixture weights of ``scenarios`` (default uniform)."""
     reward: dict[str, Any] | None = None
     """RewardConfig fields that replace the run's ``sim.reward`` ones in this stage."""
+    ppo: dict[str, Any] | None = None
+    """PPO fields that replace the run's in this stage: only those a running PPO can change
+    (see ``STAGE_PPO_FIELDS``)."""
 
     def __post_init__(self) -> None:
         if not self.scenarios or self.steps < 1:
             raise ValueError(f'a stage needs scenarios and steps >= 1, got {self}')
         if self.weights is not None and len(self.weights) != len(self.scenarios):
             raise ValueError(f'stage {self.scenarios}: one weight per scenario')
-        if self.reward is not None and not isinstance(self.reward, dict):
-            raise ValueError(f'stage {self.scenarios}: reward must be a mapping of RewardConfig '
-                             f'fields, got {self.reward!r}')
+        for name in ('reward', 'ppo'):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), dict):
+                raise ValueError(f'stage {self.scenarios}: {name} must be a mapping of fields, '
+                                 f'got {getattr(self, name)!r}')
+        unknown = sorted(set(self.ppo or ()) - set(STAGE_PPO_FIELDS))
+        if unknown:
+            raise ValueError(f'stage {self.scenarios}: ppo {unknown} cannot change between '
+                             f'stages; these can: {list(STAGE_PPO_FIELDS)}')
 
     def scenario(self) -> Any:
         specs = tuple(get_scenario(s) for s in self.scenarios)
@@ -103,6 +111,11 @@ class PPOConfig:
     max_grad_norm: float = 0.5
 
 
+STAGE_PPO_FIELDS = ('gamma', 'gae_lambda', 'ent_coef')
+"""The PPO fields a stage may change: plain attributes of a running PPO (the others size its
+buffers or are schedules built once)."""
+
+
 def _thesis_stages() -> tuple[Stage, ...]:
     names = ('simple-1d', '1d', '2d', '3d', '3d-obstacles')
     return tuple(Stage((n,), 30_000_000) for n in names)
@@ -139,7 +152,7 @@ class TrainConfig:
         if self.n_envs < 1 or self.checkpoint_every < 1 or not self.stages:
             raise ValueError('n_envs and checkpoint_every must be >= 1 and stages non-empty')
         for k in range(len(self.stages)):
-            self.sim_at(k)  # a bad reward override is an error now, not hours into a run
+            self.sim_at(k), self.ppo_at(k)  # a bad override fails now, not hours into a run
         if (self.n_envs * self.ppo.n_steps) % self.ppo.batch_size:
             raise ValueError(
                 f'n_envs * n_steps = {self.n_envs * self.ppo.n_steps} is not a multiple of '
@@ -164,6 +177,14 @@ class TrainConfig:
                   for f in dataclasses.fields(RewardConfig)}
         reward = from_mapping(RewardConfig, {**fields, **changes}, f'stages[{stage}].reward')
         return dataclasses.replace(self.sim, reward=reward)
+
+    def ppo_at(self, stage: int) -> PPOConfig:
+        """The PPO hyper-parameters of stage ``stage``: ``ppo`` with the stage's changes."""
+        changes = self.stages[stage].ppo
+        if not changes:
+            return self.ppo
+        return from_mapping(PPOConfig, {**dataclasses.asdict(self.ppo), **changes},
+                            f'stages[{stage}].ppo')
 
     @classmethod
     def load(cls, preset_or_file: str | Path) -> TrainConfig:
@@ -233,6 +254,7 @@ def _callbacks(  # noqa: C901 (three small callback classes that share the run's
                 self.stage = stage
                 self.training_env.set_attr('scenario', config.stages[stage].scenario())
                 self.training_env.set_attr('reward', config.sim_at(stage).reward)
+                _set_discounting(self.model, config.ppo_at(stage))
             self.logger.record('curriculum/stage', stage)
 
         def _on_step(self) -> bool:
@@ -314,6 +336,18 @@ def write_metadata(out_dir: Path, metadata: dict[str, Any], steps: int) -> None:
     (out_dir / 'metadata.json').write_text(json.dumps(public, indent=2) + '\n')
 
 
+def _set_discounting(model, ppo: PPOConfig) -> None:
+    """Apply a stage's ``STAGE_PPO_FIELDS`` to a PPO model, its rollout buffer and its
+    VecNormalize (which discounts the returns it normalises rewards by)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    for name in STAGE_PPO_FIELDS:
+        setattr(model, name, getattr(ppo, name))
+    model.rollout_buffer.gamma, model.rollout_buffer.gae_lambda = ppo.gamma, ppo.gae_lambda
+    if isinstance(model.get_env(), VecNormalize):
+        model.get_env().gamma = ppo.gamma
+
+
 def build_model(config: TrainConfig, out_dir: Path, resume: Path | None):
     """The VecNormalize'd batched env and the PPO model (new, or loaded from ``resume``)."""
     import torch
@@ -332,7 +366,7 @@ def build_model(config: TrainConfig, out_dir: Path, resume: Path | None):
         model = PPO.load(resume, env=env, device='cpu', tensorboard_log=str(out_dir / 'tb'))
         return model
     env = VecNormalize(venv, norm_obs=config.normalize_obs, norm_reward=config.normalize_reward,
-                       norm_obs_keys=['navigation'], gamma=config.ppo.gamma)
+                       norm_obs_keys=['navigation'], gamma=config.ppo_at(0).gamma)
     activation = {'tanh': torch.nn.Tanh, 'relu': torch.nn.ReLU}[config.policy.activation]
     policy_kwargs = dict(
         features_extractor_class=EXTRACTORS[config.policy.extractor],
@@ -341,7 +375,7 @@ def build_model(config: TrainConfig, out_dir: Path, resume: Path | None):
     )
     return PPO('MultiInputPolicy', env, policy_kwargs=policy_kwargs, seed=config.seed,
                device='cpu', tensorboard_log=str(out_dir / 'tb'), verbose=0,
-               **dataclasses.asdict(config.ppo))
+               **dataclasses.asdict(config.ppo_at(0)))
 
 
 def train(

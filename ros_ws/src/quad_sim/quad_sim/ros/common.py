@@ -9,6 +9,7 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 from rclpy.qos import HistoryPolicy
@@ -65,13 +66,31 @@ def check_choice(name: str, value: str, choices: tuple[str, ...]) -> str:
     return value
 
 
+def spin(node: Node) -> None:
+    """Run ``node``'s callbacks until shutdown with rclpy's EventsExecutor.
+
+    It dispatches from a C++ event queue instead of rebuilding a wait set per callback: the
+    lockstep loop, a chain of several messages per step through three processes, runs several
+    times faster than with the SingleThreadedExecutor. Its ``spin()`` never dispatches with the
+    Jazzy wheels here (it busy-waits and misses even a steady stream), while ``spin_once`` does,
+    latched samples that arrived before the node was added included: hence the loop.
+    """
+    executor = EventsExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while node.context.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.shutdown()
+
+
 def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     """Spin a node the Jazzy way; a bad parameter is a clear error and exit code 2."""
     rclpy.init(args=args)
     node = None
     try:
         node = make_node()
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, FileNotFoundError) as err:

@@ -74,42 +74,30 @@ def _finite(values: np.ndarray, what: str) -> np.ndarray:
 
 def state_to_odometry(x: np.ndarray, stamp: Time) -> Odometry:
     """Odometry of one packed NED/FRD state ``x`` (13,)."""
-    state = dynamics.QuadState(np.asarray(x, dtype=float).reshape(1, -1))
+    y = frames.state_ned_frd_to_enu_flu(np.reshape(x, dynamics.STATE_SIZE)).tolist()
     msg = Odometry()
     msg.header.stamp = stamp
     msg.header.frame_id = WORLD_FRAME
     msg.child_frame_id = BODY_FRAME
-    p = frames.ned_to_enu(state.position[0])
-    q = frames.quat_ned_frd_to_enu_flu(state.quaternion[0])
-    v = frames.frd_to_flu(state.velocity[0])
-    w = frames.frd_to_flu(state.angular_velocity[0])
     pose, twist = msg.pose.pose, msg.twist.twist
-    pose.position.x, pose.position.y, pose.position.z = (float(c) for c in p)
-    pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = (
-        float(c) for c in q)
-    twist.linear.x, twist.linear.y, twist.linear.z = (float(c) for c in v)
-    twist.angular.x, twist.angular.y, twist.angular.z = (float(c) for c in w)
+    pose.position.x, pose.position.y, pose.position.z = y[0:3]
+    pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = y[3:7]
+    twist.linear.x, twist.linear.y, twist.linear.z = y[7:10]
+    twist.angular.x, twist.angular.y, twist.angular.z = y[10:13]
     return msg
 
 
 def odometry_to_state(msg: Odometry) -> np.ndarray:
     """The packed NED/FRD state (13,) of an Odometry; raises MessageError if unusable."""
     pose, twist = msg.pose.pose, msg.twist.twist
-    p = np.array([pose.position.x, pose.position.y, pose.position.z])
-    q = np.array([pose.orientation.w, pose.orientation.x, pose.orientation.y,
-                  pose.orientation.z])
-    v = np.array([twist.linear.x, twist.linear.y, twist.linear.z])
-    w = np.array([twist.angular.x, twist.angular.y, twist.angular.z])
-    _finite(np.concatenate((p, q, v, w)), 'odometry')
-    norm = np.linalg.norm(q)
+    p, q, v, w = pose.position, pose.orientation, twist.linear, twist.angular
+    y = _finite(np.array([p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z, w.x, w.y, w.z]),
+                'odometry')
+    norm = math.sqrt(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z)
     if abs(norm - 1.0) > 1e-3:
         raise MessageError(f'odometry orientation is not a unit quaternion (norm {norm:.4f})')
-    x = np.empty(dynamics.STATE_SIZE)
-    x[dynamics.POSITION] = frames.enu_to_ned(p)
-    x[dynamics.QUATERNION] = frames.quat_enu_flu_to_ned_frd(q / norm)
-    x[dynamics.VELOCITY] = frames.flu_to_frd(v)
-    x[dynamics.ANGULAR_VELOCITY] = frames.flu_to_frd(w)
-    return x
+    y[dynamics.QUATERNION] /= norm
+    return frames.state_enu_flu_to_ned_frd(y)
 
 
 # --- command -----------------------------------------------------------------------------

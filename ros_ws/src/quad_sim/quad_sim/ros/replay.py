@@ -80,6 +80,9 @@ class Replayer(Node):
                 # has acknowledged the first message, nothing after it can be missed.
                 publisher.wait_for_all_acked(Duration(seconds=30))
             sent += 1
+        # The last messages may still be in flight: leaving now would drop them.
+        for publisher in (self.clock, *self.publishers_.values()):
+            publisher.wait_for_all_acked(Duration(seconds=10))
         return sent
 
     def _wait_for(self, count: int) -> None:

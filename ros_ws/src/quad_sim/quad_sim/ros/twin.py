@@ -64,6 +64,9 @@ def node_argv(module: str, params: dict[str, object]) -> list[str]:
 
 
 def children(args: argparse.Namespace) -> list[Child]:
+    # Only the recorder reads the clock (its log time); the LIDAR and policy nodes stamp what
+    # they send with the stamp of what they answer, and a /clock subscription would cost each
+    # of them a callback per step on the lockstep loop's critical path.
     sim_time = {'use_sim_time': args.mode == 'lockstep'}
     config = {'config': args.config} if args.config else {}
     out = []
@@ -76,9 +79,9 @@ def children(args: argparse.Namespace) -> list[Child]:
         Child('sim_node', node_argv('sim_node', {
             'mode': args.mode, 'odom_subscribers': 2 + bool(args.record) + args.observers,
             **config})),
-        Child('lidar_node', node_argv('lidar_node', {**config, **sim_time})),
+        Child('lidar_node', node_argv('lidar_node', config)),
         Child('policy_node', node_argv('policy_node', {'controller': args.controller,
-                                                       **config, **sim_time})),
+                                                       **config})),
     ]
     return out
 

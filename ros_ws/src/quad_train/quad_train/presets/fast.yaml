@@ -5,8 +5,10 @@
 # history, each change measured (policies/default/MODEL_CARD.md):
 #   1-2: a crash penalty of -50 (cheaper than a detour: the policy learnt to crash);
 #   3:   -500 (collisions 0.93-1.00 -> 0.43-0.67);
-#   4:   no r_min (most failed detours ended by it), the path term eased near obstacles, and
-#        walls of spheres across the path that must be flown over, under or round.
+#   4:   a longer horizon, gamma 0.995 -> 0.999 (at 6 m/s the crash is 3 s = 300 steps after
+#        the sphere shows: 0.995^300 = 0.22 made a crash about as cheap as the detour), no r_min
+#        (most failed detours ended by it), and walls of spheres across the path that must be
+#        flown over, under or round.
 name: fast
 seed: 0
 n_envs: 64
@@ -15,8 +17,8 @@ stages:
   - {scenarios: [3d, 3d-obstacles], weights: [0.3, 0.7], steps: 15000000,
      reward: {crash_penalty: -50.0}}
   - {scenarios: [3d, 3d-obstacles], weights: [0.3, 0.7], steps: 30000000}
-  - {scenarios: [3d, 3d-obstacles, 3d-walls], weights: [0.2, 0.5, 0.3], steps: 30000000,
-     reward: {min_total: null, path_easing: 1.0}}
+  - {scenarios: [3d, 3d-obstacles, 3d-walls], weights: [0.2, 0.55, 0.25], steps: 30000000,
+     reward: {min_total: null}, ppo: {gamma: 0.999}}
 sim:
   action: rate_command
   reward: {progress_coef: 1.0, crash_penalty: -500.0}
