@@ -8,7 +8,9 @@ Prints a markdown table of:
 - realtime: ``--realtime-seconds`` at 100 Hz, the period's median and p99 deviation from
   10 ms (as the odometry arrives) and the count of steps flown on the failsafe;
 - inference latency of the baseline and of a PPO policy with the thesis network (median, p99
-  per call, as the policy node calls it).
+  per call, as the policy node calls it);
+- what bounds lockstep: each node's own per-step callback (conversions, core, publishing to no
+  subscriber) timed in this one process, and the rate their sum allows with free delivery.
 
     python scripts/bench_twin.py [--realtime-seconds 60] [--quick]
 """
@@ -16,6 +18,7 @@ Prints a markdown table of:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import signal
 import subprocess
@@ -133,7 +136,6 @@ def realtime(node: Node, seconds: float) -> tuple[np.ndarray, int]:
 
 
 def inference() -> dict[str, np.ndarray]:
-    import dataclasses
     import tempfile
     from pathlib import Path
 
@@ -162,6 +164,51 @@ def inference() -> dict[str, np.ndarray]:
     return out
 
 
+def callback_costs(steps: int = 2000) -> dict[str, float]:
+    """Median ms of each lockstep node's per-step callback, called directly in this process:
+    the sim stepping on a command, the LIDAR node answering a state, the policy node answering
+    a state and its scan (baseline controller; the vehicle hovers 10 m before a sphere, so
+    every ray is cast against it)."""
+    from quad_sim.core.scenarios import BUILTIN
+    from quad_sim.ros.lidar_node import LidarNode
+    from quad_sim.ros.policy_node import PolicyNode
+    from quad_sim.ros.sim_node import SimNode
+
+    layout = BUILTIN['vertical'].sample(np.random.default_rng(0))
+    layout = dataclasses.replace(layout, centers=np.array([[15.0, 0.0, 0.0]]),
+                                 radii=np.array([4.0]), start_position=np.zeros(3))
+    stamp = conv.to_time(0.0)
+    sim, lidar, policy = SimNode(), LidarNode(), PolicyNode()
+    sim._on_path(conv.waypoints_to_path(layout.waypoints, stamp))
+    sim._on_obstacles(conv.spheres_to_markers(layout.centers, layout.radii, stamp))
+    sim._on_start(conv.start_to_pose(layout.start_position, layout.start_yaw, stamp))
+    lidar._on_obstacles(conv.spheres_to_markers(layout.centers, layout.radii, stamp))
+    policy._on_path(conv.waypoints_to_path(layout.waypoints, stamp))
+    clouds: list = []
+    lidar.pub.publish = clouds.append  # keep the cloud for the policy, still built in full
+    sent: list = []
+    policy.pub.publish = sent.append
+    times = {'sim_node': [], 'lidar_node': [], 'policy_node': []}
+    hover = conv.forces_to_command(np.full(4, sim.config.params.hover_force), stamp)
+    for k in range(steps):
+        t0 = time.perf_counter()
+        sim.step(conv.command_to_forces(hover))
+        t1 = time.perf_counter()
+        odom = conv.state_to_odometry(sim.sim.x[0], conv.to_time(k * 0.01))
+        t2 = time.perf_counter()
+        lidar._on_odom(odom)
+        t3 = time.perf_counter()
+        policy._on_odom(odom)
+        policy._on_scan(clouds.pop())
+        t4 = time.perf_counter()
+        times['sim_node'].append(t1 - t0)
+        times['lidar_node'].append(t3 - t2)
+        times['policy_node'].append(t4 - t3)
+    for node in (sim, lidar, policy):
+        node.destroy_node()
+    return {name: 1e3 * float(np.median(t[100:])) for name, t in times.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--realtime-seconds', type=float, default=60.0)
@@ -176,12 +223,13 @@ def main() -> None:
     rtt = round_trip(node, 200 if args.quick else 1000)
     steps, rate = lockstep(node)
     period, missed = realtime(node, seconds)
+    costs = callback_costs()
     node.destroy_node()
     rclpy.try_shutdown()
     latency = inference()
     dev = np.abs(period - 10.0)
     rmw = os.environ.get('RMW_IMPLEMENTATION', 'default RMW (Fast DDS)')
-    print(f'machine: {os.cpu_count()} cores; {rmw}, SingleThreadedExecutor\n')
+    print(f'machine: {os.cpu_count()} cores; {rmw}, EventsExecutor nodes\n')
     print('| measurement | value |\n|---|---|')
     print(f'| DDS round trip, 2 processes | median {np.median(rtt):.3f} ms, '
           f'p99 {np.percentile(rtt, 99):.3f} ms |')
@@ -192,6 +240,11 @@ def main() -> None:
     for name, lat in latency.items():
         print(f'| inference, {name} | median {np.median(lat):.3f} ms, '
               f'p99 {np.percentile(lat, 99):.3f} ms |')
+    for name, ms in costs.items():
+        print(f'| per-step callback of {name}, in one process | median {ms:.3f} ms |')
+    total = sum(costs.values())
+    print(f'| lockstep bound by the callbacks alone (free DDS) | {total:.3f} ms per step = '
+          f'{1e3 / total:,.0f} steps/s |')
 
 
 if __name__ == '__main__':
