@@ -59,6 +59,23 @@ def test_rate_command_zero_is_hover_at_rest():
     assert pitch == pytest.approx(0.0) and yaw == pytest.approx(0.0)
 
 
+def test_rate_action_is_what_rate_command_to_forces_decodes():
+    from quad_sim.core.control import RateCommand
+    from quad_sim.core.control import rate_action
+    from quad_sim.core.control import rate_command_to_forces
+    from quad_sim.core.control import rate_control
+
+    command, rates = RateCommand(), np.array([[0.3, -0.2, 0.1]])
+    thrust, targets = np.array([-1.2 * P.mass * P.gravity]), np.array([[1.5, -2.0, 0.4]])
+    action = rate_action(thrust, targets, command, P)
+    assert action == pytest.approx(np.array([[0.2, 0.5, -2.0 / 3.0, 0.2]]))
+    expected = mix(thrust, rate_control(rates, targets, command.rate_gain, P), P)
+    assert rate_command_to_forces(action, rates, command, P) == pytest.approx(expected)
+    # Beyond the action's range: clipped, as a policy's action is.
+    assert rate_action(np.array([-5 * P.mass * P.gravity]), np.zeros((1, 3)), command,
+                       P)[0, 0] == 1.0
+
+
 @pytest.mark.expensive
 def test_baseline_flies_3d_through_the_rate_command_action():
     from quad_sim.core.config import SimConfig

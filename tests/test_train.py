@@ -103,11 +103,10 @@ def test_corrupt_policy_file_is_a_clear_error(tmp_path):
 
 def test_stages_change_the_reward_and_a_checkpoint_flies_with_its_stages(tmp_path):
     fast = TrainConfig.load('fast')
-    assert [fast.sim_at(k).reward.crash_penalty for k in range(4)] == [-50, -50, -500, -500]
-    last = fast.sim_at(3).reward
-    assert last.min_total is None and last.progress_coef == 1.0
+    assert [fast.sim_at(k).reward.crash_penalty for k in range(4)] == [-50, -50, -500, -2000]
+    assert fast.sim_at(3).reward.progress_coef == 1.0  # the run's own, not overridden
     assert fast.sim_at(2) is fast.sim and fast.ppo_at(2) is fast.ppo  # no changes: the run's
-    assert fast.ppo_at(3) == dataclasses.replace(fast.ppo, gamma=0.999)
+    assert fast.ppo_at(0) == fast.ppo
     with pytest.raises(ValueError, match=r"ppo \['n_steps'\] cannot change"):
         Stage(('3d',), 1, ppo={'n_steps': 8})
     with pytest.raises(ValueError, match=r'stages\[1\].reward: unknown key'):

@@ -60,6 +60,17 @@ def rate_command_to_forces(
     return mix(-lift, rate_control(rates, targets, command.rate_gain, params), params)
 
 
+def rate_action(
+    thrust: np.ndarray, targets: np.ndarray, command: RateCommand, params: QuadParams
+) -> np.ndarray:
+    """Inverse of the action decoding of :func:`rate_command_to_forces`: the actions (N, 4),
+    clipped to [-1, 1], that ask for collective body z forces ``thrust`` (N,) (negative lifts)
+    and body-rate targets (N, 3)."""
+    lift = -np.asarray(thrust, dtype=float) / (params.mass * params.gravity) - 1.0
+    rates = np.asarray(targets, dtype=float) / np.asarray(command.max_rates)
+    return np.clip(np.concatenate((lift[:, None], rates), axis=-1), -1.0, 1.0)
+
+
 def _checked(action: np.ndarray) -> np.ndarray:
     """``action`` as (N, 4) floats in [-1, 1]; raises on a bad shape or NaN/inf."""
     action = np.asarray(action, dtype=float)
@@ -212,12 +223,7 @@ class BaselineController:
         """Actions in [-1, 1] for an observation dict (batched (N, 17) or single (17,))."""
         nav = np.atleast_2d(np.asarray(observation['navigation']))
         if self.action == 'rate_command':
-            thrust, targets = self.commands(nav)
-            weight = self.params.mass * self.params.gravity
-            action = np.concatenate(
-                ((-thrust / weight - 1.0)[:, None],
-                 targets / np.asarray(self.rate_command.max_rates)), axis=-1
-            ).clip(-1.0, 1.0)
+            action = rate_action(*self.commands(nav), self.rate_command, self.params)
         else:
             action = forces_to_action(self.forces(nav), self.params)
         single = np.ndim(observation['navigation']) == 1

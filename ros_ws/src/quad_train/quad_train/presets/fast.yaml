@@ -5,10 +5,12 @@
 # history, each change measured (policies/default/MODEL_CARD.md):
 #   1-2: a crash penalty of -50 (cheaper than a detour: the policy learnt to crash);
 #   3:   -500 (collisions 0.93-1.00 -> 0.43-0.67);
-#   4:   a longer horizon, gamma 0.995 -> 0.999 (at 6 m/s the crash is 3 s = 300 steps after
-#        the sphere shows: 0.995^300 = 0.22 made a crash about as cheap as the detour), no r_min
-#        (most failed detours ended by it), and walls of spheres across the path that must be
-#        flown over, under or round.
+#   4:   a crash penalty of -2000, and walls of spheres across the path that must be flown
+#        over, under or round. At 6 m/s a crash comes 3 s after the sphere shows; discounted
+#        over those 300 steps (0.995^300 = 0.22) -500 weighed about what the detour's path
+#        penalty does, and the policy flew straight on. Tried first and dropped (runaways:
+#        the vehicle left the path for good once nothing ended a hopeless episode): no r_min
+#        with the path term eased near obstacles; no r_min with gamma 0.999.
 name: fast
 seed: 0
 n_envs: 64
@@ -18,7 +20,7 @@ stages:
      reward: {crash_penalty: -50.0}}
   - {scenarios: [3d, 3d-obstacles], weights: [0.3, 0.7], steps: 30000000}
   - {scenarios: [3d, 3d-obstacles, 3d-walls], weights: [0.2, 0.55, 0.25], steps: 30000000,
-     reward: {min_total: null}, ppo: {gamma: 0.999}}
+     reward: {crash_penalty: -2000.0}}
 sim:
   action: rate_command
   reward: {progress_coef: 1.0, crash_penalty: -500.0}
