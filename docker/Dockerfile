@@ -1,6 +1,7 @@
 # The twin, training and evaluation on ROS 2 Jazzy (Ubuntu 24.04), built with colcon.
 # Build from the repository root:  docker build -f docker/Dockerfile -t quad-twin .
-# Run the demo (the twin, recorded, then its report):  docker run --rm quad-twin
+# Run the demo (the twin with the shipped policy, recorded, then its report):
+#   docker run --rm quad-twin
 # One container per node: docker compose -f docker/compose.yaml up
 FROM ros:jazzy
 
@@ -23,4 +24,6 @@ RUN . /opt/ros/jazzy/setup.sh && colcon build --packages-select quad_sim quad_tr
 ENV ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 COPY docker/entrypoint.sh /entrypoint.sh
 ENTRYPOINT ["/entrypoint.sh"]
-CMD ["bash", "-c", "ros2 run quad_sim twin --scenario 3d-obstacles --seed 0 --record /ws/runs/demo/bag && ros2 run quad_sim report /ws/runs/demo/bag"]
+# As make demo: the shipped policy (found in /ws/policies) with the simulator config it was
+# trained with.
+CMD ["bash", "-c", "ros2 run quad_sim twin --scenario 3d-obstacles --seed 0 --controller default --config /ws/policies/default/sim.yaml --record /ws/runs/demo/bag && ros2 run quad_sim report /ws/runs/demo/bag --out /ws/runs/demo"]
