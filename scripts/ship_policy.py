@@ -6,7 +6,9 @@ its model card (preset, steps, wall time, hardware, the evaluation table, the tr
         [--episodes-train 100 --episodes-unseen 50]
 
 ``--runs`` lists the run folders whose TensorBoard logs and metadata make up the training
-(a run resumed into a new folder has two); by default the model's own run folder.
+(a run resumed into a new folder has two); by default the model's own run folder. Where
+earlier runs of a lineage are no longer on disk, ``--prior-hours`` adds their wall time and
+``--history`` says in the card what they were.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
+from quad_sim.core.config import to_mapping  # noqa: E402
 from quad_sim.core.scenarios import TRAINING  # noqa: E402
 from quad_sim.core.scenarios import UNSEEN  # noqa: E402
 from quad_train.controllers import PolicyController  # noqa: E402
@@ -79,6 +82,10 @@ def main() -> None:
     parser.add_argument('--episodes-train', type=int, default=100)
     parser.add_argument('--episodes-unseen', type=int, default=50)
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--prior-hours', type=float, default=0.0,
+                        help='wall time of earlier runs of the lineage not in --runs')
+    parser.add_argument('--history', default='',
+                        help='a sentence for the card on how the training went (earlier runs)')
     args = parser.parse_args()
     runs = args.runs or [args.model.parent if (args.model.parent / 'config.yaml').is_file()
                          else args.model.parent.parent]
@@ -88,11 +95,11 @@ def main() -> None:
     shutil.copy(args.model, out / 'model.zip')
     shutil.copy(stats, out / 'model_vecnormalize.pkl')
     shutil.copy(runs[-1] / 'config.yaml', out / 'config.yaml')
-    # The simulator part alone, for the twin's nodes (their `config` parameter).
-    train_config = yaml.safe_load((out / 'config.yaml').read_text())
-    (out / 'sim.yaml').write_text(yaml.safe_dump(train_config['sim'], sort_keys=False))
     controller = PolicyController(out / 'model.zip')
     config = controller.sim_config
+    # The simulator config of the policy's last curriculum stage, for the twin's nodes (their
+    # `config` parameter).
+    (out / 'sim.yaml').write_text(yaml.safe_dump(to_mapping(config), sort_keys=False))
     start = time.perf_counter()
     results = evaluate(controller, list(TRAINING), args.episodes_train, args.seed, config,
                        progress=True)
@@ -102,20 +109,22 @@ def main() -> None:
     write_report(results, out / 'evaluation', args.name, config)
     (out / 'evaluation' / 'results.md').write_text(results_table(results, args.name) + '\n')
     metadata = [json.loads((r / 'metadata.json').read_text()) for r in runs]
-    steps = metadata[-1]['steps']
-    wall = sum(m['wall_time_s'] for m in metadata)
+    steps = controller.model.num_timesteps
+    wall = sum(m['wall_time_s'] for m in metadata) + 3600 * args.prior_hours
+    history = f'\n  {args.history}' if args.history else ''
     plot_curve(runs, out / 'training_curve.png')
     machine = metadata[-1]['machine']
+    fly = 'default' if args.name == 'default' else f'policies/{args.name}/model.zip'
     card = f"""# Policy `{args.name}`
 
 - preset: `{metadata[-1]['preset']}` (config: `config.yaml`), seed {metadata[-1]['seed']}
 - training: {steps:,} environment steps in {wall / 3600:.2f} h wall time
-  ({', '.join(str(r) for r in runs)}; git {metadata[-1]['git_commit']})
+  ({', '.join(str(r) for r in runs)}; git {metadata[-1]['git_commit']}){history}
 - hardware: {machine['cpus']} CPU cores ({machine['processor']}), torch {machine['torch']},
   no GPU
 - files: `model.zip` (SB3 PPO), `model_vecnormalize.pkl` (observation statistics),
-  `config.yaml` (the training run's TrainConfig), `sim.yaml` (its SimConfig, for the twin:
-  `twin --controller default --config policies/default/sim.yaml`)
+  `config.yaml` (the training run's TrainConfig), `sim.yaml` (the SimConfig it flies with,
+  for the twin: `twin --controller {fly} --config policies/{args.name}/sim.yaml`)
 
 ## Evaluation ({args.episodes_train} episodes per training scenario, {args.episodes_unseen}
 per unseen one, seed {args.seed}; {eval_s:.0f} s)

@@ -123,3 +123,15 @@ def test_stages_change_the_reward_and_a_checkpoint_flies_with_its_stages(tmp_pat
     first = PolicyController(tmp_path / 'checkpoints' / 'step_000000256.zip')
     assert first.sim_config.reward.crash_penalty == config.sim.reward.crash_penalty
     assert PolicyController(tmp_path / 'model.zip').sim_config.reward.crash_penalty == -7.0
+
+
+def test_a_stage_sim_config_round_trips_through_yaml(tmp_path):
+    import yaml
+
+    from quad_sim.core.config import SimConfig
+    from quad_sim.core.config import to_mapping
+
+    sim = TrainConfig.load('fast').sim_at(3)
+    file = tmp_path / 'sim.yaml'
+    file.write_text(yaml.safe_dump(to_mapping(sim)))
+    assert SimConfig.from_yaml(file) == sim

@@ -35,6 +35,7 @@ import yaml
 from quad_sim.core.config import SimConfig
 from quad_sim.core.config import from_mapping
 from quad_sim.core.config import load_yaml
+from quad_sim.core.config import to_mapping
 from quad_sim.core.reward import RewardConfig
 from quad_sim.core.scenarios import ScenarioMix
 from quad_sim.core.scenarios import get_scenario
@@ -198,24 +199,7 @@ class TrainConfig:
         return from_mapping(cls, load_yaml(file), str(file))
 
     def to_dict(self) -> dict[str, Any]:
-        def plain(value: Any) -> Any:
-            if isinstance(value, np.ndarray):
-                return value.tolist()
-            if isinstance(value, (tuple, list)):
-                return [plain(v) for v in value]
-            if isinstance(value, dict):
-                return {k: plain(v) for k, v in value.items()}
-            return value
-
-        def fields_of(obj: Any) -> dict[str, Any]:
-            return {f.name: (fields_of(getattr(obj, f.name))
-                             if dataclasses.is_dataclass(getattr(obj, f.name))
-                             else plain(getattr(obj, f.name)))
-                    for f in dataclasses.fields(obj) if f.init}
-
-        out = fields_of(self)
-        out['stages'] = [fields_of(s) for s in self.stages]
-        return out
+        return to_mapping(self)
 
 
 def _git_commit() -> str | None:

@@ -103,6 +103,23 @@ def from_mapping(cls: type, data: Mapping[str, Any], where: str = 'config') -> A
         raise ValueError(f'{where}: {err}') from None
 
 
+def to_mapping(obj: Any) -> dict[str, Any]:
+    """The inverse of :func:`from_mapping`: a dataclass as plain YAML-ready values."""
+
+    def plain(value: Any) -> Any:
+        if dataclasses.is_dataclass(value):
+            return to_mapping(value)
+        if isinstance(value, np.ndarray):
+            return value.tolist()
+        if isinstance(value, (tuple, list)):
+            return [plain(v) for v in value]
+        if isinstance(value, dict):
+            return {k: plain(v) for k, v in value.items()}
+        return value
+
+    return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init}
+
+
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
     """Everything the simulator needs besides the scenario; defaults are the thesis's."""
