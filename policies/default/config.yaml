@@ -7,13 +7,40 @@ stages:
   - 3d
   steps: 3000000
   weights: null
+  reward:
+    crash_penalty: -50.0
+  ppo: null
 - scenarios:
   - 3d
   - 3d-obstacles
-  steps: 47000000
+  steps: 15000000
   weights:
   - 0.3
   - 0.7
+  reward:
+    crash_penalty: -50.0
+  ppo: null
+- scenarios:
+  - 3d
+  - 3d-obstacles
+  steps: 30000000
+  weights:
+  - 0.3
+  - 0.7
+  reward: null
+  ppo: null
+- scenarios:
+  - 3d
+  - 3d-obstacles
+  - 3d-walls
+  steps: 30000000
+  weights:
+  - 0.2
+  - 0.55
+  - 0.25
+  reward:
+    crash_penalty: -2000.0
+  ppo: null
 sim:
   params:
     mass: 0.5
@@ -40,6 +67,7 @@ sim:
     rate_threshold: 12.566370614359172
     closeness_scale: 12.5
     closeness_eps: 0.05
+    path_easing: 0.0
     progress_coef: 1.0
     crash_penalty: -500.0
     min_total: -2000.0

@@ -159,14 +159,14 @@ def evaluate(
 
 
 def results_table(results: dict[str, ScenarioResult], label: str) -> str:
-    """Markdown table of the metrics beside the thesis's (SPEC §11)."""
+    """Markdown table of the metrics beside the thesis paper's (SPEC §11), "(paper)"."""
 
     def fmt(value: float | None, unit: str = '') -> str:
         return '–' if value is None or np.isnan(value) else f'{value:.2f}{unit}'
 
     lines = [
-        f'| scenario | episodes | FR ({label}) | FR (thesis) | CR ({label}) | CR (thesis) '
-        f'| median APE ({label}) | median APE (thesis) | success | mean progress '
+        f'| scenario | episodes | FR ({label}) | FR (paper) | CR ({label}) | CR (paper) '
+        f'| median APE ({label}) | median APE (paper) | success | mean progress '
         '| mean episode time |',
         '|---|---|---|---|---|---|---|---|---|---|---|',
     ]

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -15,6 +17,7 @@ from rclpy.qos import DurabilityPolicy
 from rclpy.qos import HistoryPolicy
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from quad_sim.core.config import SimConfig
 
@@ -66,8 +69,9 @@ def check_choice(name: str, value: str, choices: tuple[str, ...]) -> str:
     return value
 
 
-def spin(node: Node) -> None:
-    """Run ``node``'s callbacks until shutdown with rclpy's EventsExecutor.
+def spin(node: Node, stop: threading.Event) -> None:
+    """Run ``node``'s callbacks with rclpy's EventsExecutor until ``stop`` is set or the
+    context shuts down.
 
     It dispatches from a C++ event queue instead of rebuilding a wait set per callback: the
     lockstep loop, a chain of several messages per step through three processes, runs several
@@ -78,19 +82,27 @@ def spin(node: Node) -> None:
     executor = EventsExecutor(context=node.context)
     executor.add_node(node)
     try:
-        while node.context.ok():
+        while node.context.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     finally:
         executor.shutdown()
 
 
 def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Spin a node the Jazzy way; a bad parameter is a clear error and exit code 2."""
-    rclpy.init(args=args)
+    """Spin a node until SIGINT or SIGTERM; a bad parameter is a clear error and exit code 2.
+
+    The signals only ask the loop to stop between callbacks: rclpy's own handlers raise
+    KeyboardInterrupt wherever the main thread is, and inside an EventsExecutor callback that
+    is logged as a fatal callback error with its traceback.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
     node = None
     try:
         node = make_node()
-        spin(node)
+        spin(node, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, FileNotFoundError) as err:
