@@ -69,16 +69,19 @@ def observe(
     lookaheads: tuple[float, ...],
     max_range: float,
     previous: Tracking | None = None,
+    euler: np.ndarray | None = None,
 ) -> tuple[Tracking, np.ndarray, np.ndarray]:
     """The observation of N packed states ``x`` (N, 13) with LIDAR ranges (N, H, W):
     (tracking, navigation (N, 17), closeness (N, 1, H, W) float32). ``previous`` is the last
     step's tracking, which seeds the closest-point search; None at the start of an episode,
-    where the search starts at s = 0. The simulator and the ROS policy node both call this, so
-    a policy sees the same numbers in training and on the twin."""
+    where the search starts at s = 0. ``euler`` (N, 3) are the states' Euler angles if the
+    caller has them already (the LIDAR needs them too). The simulator and the ROS policy node
+    both call this, so a policy sees the same numbers in training and on the twin."""
     quat = x[:, dynamics.QUATERNION]
     velocity_ned = frames.rotate(quat, x[:, dynamics.VELOCITY])
     s_hint = np.zeros(len(x)) if previous is None else previous.s
     tracking = track(path, x[:, dynamics.POSITION], velocity_ned, s_hint, lookaheads, previous)
-    nav = navigation(x[:, dynamics.VELOCITY.start:], frames.quat_to_euler(quat), tracking)
+    euler = frames.quat_to_euler(quat) if euler is None else euler
+    nav = navigation(x[:, dynamics.VELOCITY.start:], euler, tracking)
     grid = closeness(ranges, max_range).astype(np.float32)[:, None]
     return tracking, nav, grid

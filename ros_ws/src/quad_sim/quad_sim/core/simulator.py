@@ -172,7 +172,7 @@ class BatchSimulator:
         tracking, nav, grid = observe(
             self.paths if full else self.paths.take(rows), x, ranges,
             self.config.lookaheads, self.config.lidar.max_range,
-            self.tracking if full else None,
+            self.tracking if full else None, euler,
         )
         self.ranges[rows] = ranges
         self.closeness[rows] = grid
@@ -237,10 +237,9 @@ class BatchSimulator:
         below = self.total_reward < (floor if floor is not None else -np.inf)
         terminated = self.collided | reached | below
         truncated = ~terminated & (self.steps >= cfg.reward.max_steps)
-        reason = np.select(
-            [self.collided, reached, below, truncated],
-            [EndReason.COLLISION, EndReason.REACHED_END, EndReason.REWARD_BELOW_MIN,
-             EndReason.TIME_LIMIT],
-            EndReason.NONE,
-        ).astype(np.int8)
+        # In order of precedence (np.select costs several times more on one vehicle).
+        reason = np.where(truncated, EndReason.TIME_LIMIT, EndReason.NONE).astype(np.int8)
+        reason[below] = EndReason.REWARD_BELOW_MIN
+        reason[reached] = EndReason.REACHED_END
+        reason[self.collided] = EndReason.COLLISION
         return StepResult(reward, terms, terminated, truncated, reason)
