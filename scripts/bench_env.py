@@ -31,7 +31,7 @@ HOVER = QuadParams().hover_force / 6.0
 SEED = 0
 # Hovering off course would end episodes by r_min: lift the limits so every step is timed
 # on the placed vehicles.
-ENDLESS = SimConfig(reward=RewardConfig(min_total=-1e300, max_steps=2**62))
+ENDLESS = SimConfig(reward=RewardConfig(min_total=None, max_steps=2**62))
 
 
 def place_near_obstacles(sim) -> None:

@@ -185,9 +185,13 @@ def callback_costs(steps: int = 2000) -> dict[str, float]:
     lidar._on_obstacles(conv.spheres_to_markers(layout.centers, layout.radii, stamp))
     policy._on_path(conv.waypoints_to_path(layout.waypoints, stamp))
     clouds: list = []
-    lidar.pub.publish = clouds.append  # keep the cloud for the policy, still built in full
-    sent: list = []
-    policy.pub.publish = sent.append
+    publish = lidar.pub.publish
+
+    def publish_and_keep(cloud):  # the policy answers the very cloud the LIDAR node sent
+        clouds.append(cloud)
+        publish(cloud)
+
+    lidar.pub.publish = publish_and_keep
     times = {'sim_node': [], 'lidar_node': [], 'policy_node': []}
     hover = conv.forces_to_command(np.full(4, sim.config.params.hover_force), stamp)
     for k in range(steps):

@@ -36,7 +36,6 @@ from quad_sim.core.config import SimConfig
 from quad_sim.core.config import from_mapping
 from quad_sim.core.config import load_yaml
 from quad_sim.core.config import to_mapping
-from quad_sim.core.reward import RewardConfig
 from quad_sim.core.scenarios import ScenarioMix
 from quad_sim.core.scenarios import get_scenario
 
@@ -174,18 +173,13 @@ class TrainConfig:
         changes = self.stages[stage].reward
         if not changes:
             return self.sim
-        fields = {f.name: getattr(self.sim.reward, f.name)
-                  for f in dataclasses.fields(RewardConfig)}
-        reward = from_mapping(RewardConfig, {**fields, **changes}, f'stages[{stage}].reward')
+        reward = _changed(self.sim.reward, changes, f'stages[{stage}].reward')
         return dataclasses.replace(self.sim, reward=reward)
 
     def ppo_at(self, stage: int) -> PPOConfig:
         """The PPO hyper-parameters of stage ``stage``: ``ppo`` with the stage's changes."""
         changes = self.stages[stage].ppo
-        if not changes:
-            return self.ppo
-        return from_mapping(PPOConfig, {**dataclasses.asdict(self.ppo), **changes},
-                            f'stages[{stage}].ppo')
+        return _changed(self.ppo, changes, f'stages[{stage}].ppo') if changes else self.ppo
 
     @classmethod
     def load(cls, preset_or_file: str | Path) -> TrainConfig:
@@ -200,6 +194,11 @@ class TrainConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return to_mapping(self)
+
+
+def _changed(config: Any, changes: dict[str, Any], where: str) -> Any:
+    """``config`` with some fields changed, checked as a config file's would be."""
+    return from_mapping(type(config), {**to_mapping(config), **changes}, where)
 
 
 def _git_commit() -> str | None:

@@ -115,7 +115,10 @@ def reward_terms(
     r_prog = config.progress_coef * progress_m
     r_crash = np.where(collided, config.crash_penalty, 0.0)
     lam = config.path_weight
-    eased = lam * (1.0 - config.path_easing * closeness.max(axis=(-2, -1)))
-    total = eased * r_pf + r_s + (1.0 - lam) * r_ca + r_prog + r_crash
+    if config.path_easing:  # the max over every ray is a cost the thesis reward need not pay
+        lam_pf = lam * (1.0 - config.path_easing * closeness.max(axis=(-2, -1)))
+    else:
+        lam_pf = lam
+    total = lam_pf * r_pf + r_s + (1.0 - lam) * r_ca + r_prog + r_crash
     return {'path': r_pf, 'smooth': r_s, 'collision': r_ca, 'progress': r_prog,
             'crash': r_crash, 'total': total}

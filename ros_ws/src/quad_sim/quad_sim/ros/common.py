@@ -103,7 +103,7 @@ def run(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
     try:
         node = make_node()
         spin(node, stop)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
     except (ValueError, FileNotFoundError) as err:
         print(f'error: {err}', file=sys.stderr)
