@@ -109,6 +109,22 @@ def test_forces_are_clipped_to_limits():
     assert a == pytest.approx(b)
 
 
+@pytest.mark.parametrize('model', ['rigid_body', 'thesis'])
+def test_small_batches_in_floats_step_exactly_as_large_ones_in_numpy(model):
+    # One vehicle (the env, the ROS node) steps in Python floats, a large batch in NumPy rows:
+    # the same equations in the same order, so the same bits.
+    rng = np.random.default_rng(1)
+    n = dynamics.PER_ROW_MAX + 1
+    x = rng.normal(size=(n, 13))
+    x[:, dynamics.QUATERNION] /= np.linalg.norm(x[:, dynamics.QUATERNION], axis=1)[:, None]
+    forces = rng.uniform(-1.0, 8.0, size=(n, 4))
+    batch = dynamics.step(x, forces, P, model)
+    one_by_one = np.concatenate([dynamics.step(x[k:k + 1], forces[k:k + 1], P, model)
+                                 for k in range(n)])
+    assert np.array_equal(batch, one_by_one)
+    assert dynamics.step(x[:0], forces[:0], P, model).shape == (0, 13)
+
+
 def test_random_actions_never_produce_nan_or_inf():
     rng = np.random.default_rng(0)
     n, steps = 100, 1000  # 100,000 vehicle steps

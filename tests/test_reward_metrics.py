@@ -13,11 +13,11 @@ CFG = RewardConfig()
 BETA = ray_weights(LidarConfig())
 
 
-def terms(chi=0.0, ups=0.0, rates=(0, 0, 0), closeness=None, ds=0.0, collided=False,
-          config=CFG):
+def terms(chi=0.0, ups=0.0, rates=(0, 0, 0), closeness=None, ds=0.0, speed=0.0,
+          collided=False, config=CFG):
     c = np.zeros((1, 15, 15)) if closeness is None else closeness[None]
     return reward_terms(np.array([chi]), np.array([ups]), np.array([rates], float), c,
-                        np.array([ds]), np.array([collided]), config, BETA)
+                        np.array([ds]), np.array([speed]), np.array([collided]), config, BETA)
 
 
 def test_ray_weights_favour_ahead_and_level():
@@ -56,6 +56,15 @@ def test_total_weights_the_terms():
     assert t['total'][0] == pytest.approx(expected)
 
 
+def test_speed_term_penalises_the_squared_excess_over_the_limit():
+    cfg = RewardConfig(speed_coef=0.5, speed_limit=8.0)
+    assert terms(speed=7.9, config=cfg)['speed'][0] == 0.0
+    fast = terms(speed=11.0, config=cfg)
+    assert fast['speed'][0] == pytest.approx(-0.5 * 3.0**2)
+    assert fast['total'][0] == pytest.approx(terms(config=cfg)['total'][0] - 4.5)
+    assert terms(speed=30.0)['speed'][0] == 0.0  # off by default (the thesis reward)
+
+
 def test_path_easing_scales_the_path_term_by_the_nearest_obstacle():
     c = np.zeros((15, 15))
     c[3, 11] = 0.75
@@ -69,6 +78,10 @@ def test_path_easing_scales_the_path_term_by_the_nearest_obstacle():
 def test_invalid_reward_config_is_rejected():
     with pytest.raises(ValueError, match='path_weight'):
         RewardConfig(path_weight=1.5)
+    with pytest.raises(ValueError, match='speed_coef'):
+        RewardConfig(speed_coef=-1.0)
+    with pytest.raises(ValueError, match='speed_limit'):
+        RewardConfig(speed_limit=0.0)
 
 
 def test_ape_series_averages_running_episodes_only():

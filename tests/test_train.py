@@ -115,14 +115,17 @@ def test_stages_change_the_reward_and_a_checkpoint_flies_with_its_stages(tmp_pat
     with pytest.raises(ValueError, match=r'stages\[0\].reward: path_easing'):
         dataclasses.replace(tiny_config(), stages=(Stage(('3d',), 1, reward={'path_easing': 2}),))
     config = dataclasses.replace(tiny_config(), stages=(
-        Stage(('3d',), 256), Stage(('3d',), 256, reward={'crash_penalty': -7.0},
+        Stage(('3d',), 256), Stage(('3d',), 256, reward={'crash_penalty': -7.0,
+                                                         'safety_radius': 2.5},
                                    ppo={'gamma': 0.9})))
     train(config, tmp_path, progress=False)
     assert PPO.load(tmp_path / 'checkpoints' / 'step_000000256.zip').gamma == config.ppo.gamma
     assert PPO.load(tmp_path / 'model.zip').gamma == 0.9
     first = PolicyController(tmp_path / 'checkpoints' / 'step_000000256.zip')
     assert first.sim_config.reward.crash_penalty == config.sim.reward.crash_penalty
-    assert PolicyController(tmp_path / 'model.zip').sim_config.reward.crash_penalty == -7.0
+    last = PolicyController(tmp_path / 'model.zip').sim_config.reward
+    assert last.crash_penalty == -7.0
+    assert last.safety_radius == 1.0  # a training margin; collisions are judged as the task's
 
 
 def test_a_stage_sim_config_round_trips_through_yaml(tmp_path):

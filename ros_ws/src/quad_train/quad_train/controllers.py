@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 from pathlib import Path
@@ -12,6 +13,7 @@ import numpy as np
 
 from quad_sim.core.config import SimConfig
 from quad_sim.core.control import BaselineController
+from quad_sim.core.reward import RewardConfig
 
 
 def policy_dirs() -> list[Path]:
@@ -33,13 +35,19 @@ class Controller(Protocol):
 
 def _run_sim_config(model_file: Path, steps: int) -> SimConfig | None:
     """The simulator config a policy was trained with at ``steps``: that curriculum stage's, of
-    ``config.yaml`` of its run folder (beside the model, or one up for a checkpoint), if any."""
+    ``config.yaml`` of its run folder (beside the model, or one up for a checkpoint), if any.
+
+    A collision stays the task's (SPEC §7: the default safety radius) whatever margin the
+    training kept, so that a policy is judged, and flies the twin, by the same rule as any other.
+    """
     from quad_train.train import TrainConfig
 
     for folder in (model_file.parent, model_file.parent.parent):
         if (folder / 'config.yaml').is_file():
             config = TrainConfig.load(folder / 'config.yaml')
-            return config.sim_at(config.stage_at(max(steps - 1, 0)))
+            sim = config.sim_at(config.stage_at(max(steps - 1, 0)))
+            reward = dataclasses.replace(sim.reward, safety_radius=RewardConfig.safety_radius)
+            return dataclasses.replace(sim, reward=reward)
     return None
 
 

@@ -112,12 +112,13 @@ def _check_model(model: str) -> bool:
     return model == 'rigid_body'
 
 
-def _wrench(forces: np.ndarray, params: QuadParams) -> tuple[np.ndarray, np.ndarray]:
-    """Collective body force Z (N,) and moments [L, M, N] (N, 3) of rotor forces (N, 4)."""
-    f1, f2, f3, f4 = forces.T
+def _wrench(f1, f2, f3, f4, params: QuadParams) -> tuple:
+    """Collective body force Z and the moments over the inertias [L/Ix, M/Iy, N/Iz] of the
+    rotor forces: plain arithmetic, so floats or (N,) rows alike."""
     lv, lam = params.arm_length, params.yaw_moment_coef
-    moments = np.stack((lv * (f4 - f2), lv * (f3 - f1), lam * (-f1 + f2 - f3 + f4)), axis=-1)
-    return f1 + f2 + f3 + f4, moments
+    ix, iy, iz = params.inertia
+    return (f1 + f2 + f3 + f4, lv * (f4 - f2) / ix, lv * (f3 - f1) / iy,
+            lam * (-f1 + f2 - f3 + f4) / iz)
 
 
 def derivative(
@@ -146,54 +147,78 @@ def derivative(
     # at the attitude these Euler angles describe; Θ̇ = T(Θ) ω on top.
     x = QuadState.at_rest(eta[:, :3], eta[:, 3:6]).x
     x[:, VELOCITY.start:] = nu
-    thrust, moments = _wrench(forces, params)
-    inertia = np.asarray(params.inertia)
-    x_dot = _packed_derivative(np.ascontiguousarray(x.T), thrust / params.mass,
-                               np.ascontiguousarray((moments / inertia).T), params, coriolis).T
+    thrust, *ang_accel = _wrench(*forces.T, params)
+    x_dot = np.stack(_packed_derivative(list(x.T), thrust / params.mass, ang_accel, params,
+                                        coriolis), axis=-1)
     euler_dot = np.einsum('nij,nj->ni', frames.euler_rate_matrix(eta[:, 3], eta[:, 4]),
                           nu[:, 3:6])
     return np.concatenate((x_dot[:, POSITION], euler_dot), axis=-1), x_dot[:, VELOCITY.start:]
 
 
-def _packed_derivative(
-    xt: np.ndarray, accel_z: np.ndarray, ang_accel: np.ndarray, params: QuadParams,
-    coriolis: bool,
-) -> np.ndarray:
-    """ẋᵀ (13, N) of the transposed packed state xᵀ (13, N), attitude as a quaternion.
+def _packed_derivative(s: list, accel_z, ang_accel, params: QuadParams, coriolis: bool) -> list:
+    """ẋ of the packed state, component by component.
 
-    ``accel_z`` (N,) is Z / m and ``ang_accel`` (3, N) the moments over the inertias. Written
-    component by component on contiguous rows: for the small batches of a single env or a ROS
-    node, NumPy's per-call overhead, not arithmetic, is what a step costs.
+    ``s`` holds the 13 components of x (attitude as a quaternion), ``accel_z`` is Z / m and
+    ``ang_accel`` the three moments over the inertias: each an (N,) row for a batch, or a plain
+    float for one vehicle. Arithmetic only, so one body of equations serves both: for the
+    single env or a ROS node, NumPy's per-call overhead, not arithmetic, is what a step costs,
+    and Python floats cost a fraction of it.
     """
-    w, qx, qy, qz, u, v, wz, p, q, r = xt[3:]
-    out = np.empty_like(xt)
+    w, qx, qy, qz, u, v, wz, p, q, r = s[3:]
     # Position rate R v, by v + w t + q_v × t with t = 2 q_v × v.
     tx = 2.0 * (qy * wz - qz * v)
     ty = 2.0 * (qz * u - qx * wz)
     tz = 2.0 * (qx * v - qy * u)
-    out[0] = u + w * tx + qy * tz - qz * ty
-    out[1] = v + w * ty + qz * tx - qx * tz
-    out[2] = wz + w * tz + qx * ty - qy * tx
     hp, hq, hr = 0.5 * p, 0.5 * q, 0.5 * r
-    out[3] = -(qx * hp + qy * hq + qz * hr)
-    out[4] = w * hp + qy * hr - qz * hq
-    out[5] = w * hq - qx * hr + qz * hp
-    out[6] = w * hr + qx * hq - qy * hp
     # Gravity along the world z axis seen in the body frame: g times the third row of R.
-    g2 = 2.0 * params.gravity
-    out[7] = g2 * (qx * qz - w * qy)
-    out[8] = g2 * (qy * qz + w * qx)
-    out[9] = params.gravity - g2 * (qx * qx + qy * qy) + accel_z
+    g, g2 = params.gravity, 2.0 * params.gravity
+    du = g2 * (qx * qz - w * qy)
+    dv = g2 * (qy * qz + w * qx)
+    dw = g - g2 * (qx * qx + qy * qy) + accel_z
     if coriolis:
-        out[7] -= q * wz - r * v
-        out[8] -= r * u - p * wz
-        out[9] -= p * v - q * u
+        du = du - (q * wz - r * v)
+        dv = dv - (r * u - p * wz)
+        dw = dw - (p * v - q * u)
     # Euler's equations, I ω̇ = τ - ω × I ω, with I diagonal.
     ix, iy, iz = params.inertia
-    out[10] = ang_accel[0] - ((iz - iy) / ix) * q * r
-    out[11] = ang_accel[1] - ((ix - iz) / iy) * r * p
-    out[12] = ang_accel[2] - ((iy - ix) / iz) * p * q
-    return out
+    return [
+        u + w * tx + qy * tz - qz * ty,
+        v + w * ty + qz * tx - qx * tz,
+        wz + w * tz + qx * ty - qy * tx,
+        -(qx * hp + qy * hq + qz * hr),
+        w * hp + qy * hr - qz * hq,
+        w * hq - qx * hr + qz * hp,
+        w * hr + qx * hq - qy * hp,
+        du,
+        dv,
+        dw,
+        ang_accel[0] - ((iz - iy) / ix) * q * r,
+        ang_accel[1] - ((ix - iz) / iy) * r * p,
+        ang_accel[2] - ((iy - ix) / iz) * p * q,
+    ]
+
+
+def _rk4(s: list, forces, params: QuadParams, coriolis: bool) -> list:
+    """One RK4 step of the components ``s`` (rows or floats) under constant rotor forces."""
+    thrust, *ang_accel = _wrench(*forces, params)
+    accel_z = thrust / params.mass
+    dt = params.step_size
+    h = 0.5 * dt
+
+    def rates(state):
+        return _packed_derivative(state, accel_z, ang_accel, params, coriolis)
+
+    k1 = rates(s)
+    k2 = rates([a + h * b for a, b in zip(s, k1)])
+    k3 = rates([a + h * b for a, b in zip(s, k2)])
+    k4 = rates([a + dt * b for a, b in zip(s, k3)])
+    c = dt / 6.0
+    return [a + c * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
+
+
+PER_ROW_MAX = 16
+"""Batches up to this size are integrated row by row in Python floats: a float RK4 step costs
+~20 us a vehicle, the NumPy one ~450 us whatever the size up to a few hundred (2-core VM)."""
 
 
 def step(
@@ -217,22 +242,18 @@ def step(
     coriolis = _check_model(model)
     # np.minimum/maximum: np.clip costs several times more on tiny arrays.
     forces = np.minimum(np.maximum(forces, params.force_min), params.force_max)
-    thrust, moments = _wrench(forces, params)
-    accel_z = thrust / params.mass
-    ang_accel = np.ascontiguousarray((moments / np.asarray(params.inertia)).T)
-    dt = params.step_size
-    xt = np.ascontiguousarray(x.T)
-    k1 = _packed_derivative(xt, accel_z, ang_accel, params, coriolis)
-    k2 = _packed_derivative(xt + (0.5 * dt) * k1, accel_z, ang_accel, params, coriolis)
-    k3 = _packed_derivative(xt + (0.5 * dt) * k2, accel_z, ang_accel, params, coriolis)
-    k4 = _packed_derivative(xt + dt * k3, accel_z, ang_accel, params, coriolis)
-    nxt = xt + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-    q = nxt[QUATERNION]
-    q /= np.sqrt(np.sum(q * q, axis=0))
-    rates = nxt[ANGULAR_VELOCITY]
+    if 0 < len(x) <= PER_ROW_MAX:
+        nxt = np.array([_rk4(row, f, params, coriolis)
+                        for row, f in zip(x.tolist(), forces.tolist())])
+    else:
+        nxt = np.stack(_rk4(list(np.ascontiguousarray(x.T)), forces.T, params, coriolis),
+                       axis=-1)
+    q = nxt[:, QUATERNION]
+    q /= np.sqrt(np.sum(q * q, axis=1, keepdims=True))
+    rates = nxt[:, ANGULAR_VELOCITY]
     np.minimum(np.maximum(rates, -params.max_body_rate, out=rates), params.max_body_rate,
                out=rates)
-    return np.ascontiguousarray(nxt.T)
+    return nxt
 
 
 @dataclass(frozen=True)

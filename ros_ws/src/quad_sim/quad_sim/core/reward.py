@@ -1,6 +1,6 @@
 """Reward and episode limits (thesis §3.5, Table 3.3; SPEC §7).
 
-Per step ``r = λ_e r_pf + r_s + (1 - λ) r_ca + r_prog`` with
+Per step ``r = λ_e r_pf + r_s + (1 - λ) r_ca + r_prog + r_v`` with
 
 - path following ``r_pf = c_pf (χ_e² + υ_e²)`` at the Δ = 3 m look-ahead (errors in [-1, 1]);
 - smoothness ``r_s = -Σ ω_i²`` over the body rates with ``|ω_i| > 4π`` rad/s;
@@ -8,7 +8,10 @@ Per step ``r = λ_e r_pf + r_s + (1 - λ) r_ca + r_prog`` with
   closeness grid, with ray weights ``β_ij = (1 - |a_j| / 180°)(1 - |b_i| / 90°) + 0.05`` that
   favour rays ahead and level;
 - progress ``r_prog = c_prog Δs`` (metres of path gained this step): not in the thesis, 0 by
-  default; the thesis reward has no incentive to move along the path at all.
+  default; the thesis reward has no incentive to move along the path at all;
+- speed ``r_v = -c_v max(|v| - v_max, 0)²``: not in the thesis, 0 by default; a policy paid
+  for progress also dodges obstacles at 15-25 m/s, and at that speed the 1 m safety radius is
+  gone before it can turn.
 
 and, not in the thesis either (0 by default), a one-off ``crash_penalty`` on the step of a
 collision: with a reward that is negative at every step, ending early is otherwise cheap.
@@ -47,6 +50,10 @@ class RewardConfig:
     """k_e: how much the nearest obstacle's closeness eases the path term (0 = thesis)."""
     progress_coef: float = 0.0
     """c_prog: reward per metre of path progress (0 = thesis)."""
+    speed_coef: float = 0.0
+    """c_v: weight of the squared speed above ``speed_limit`` (0 = thesis)."""
+    speed_limit: float = 10.0
+    """v_max of the speed term, m/s."""
     crash_penalty: float = 0.0
     """Reward added once on the step of a collision (0 = thesis)."""
     min_total: float | None = -2000.0
@@ -62,14 +69,16 @@ class RewardConfig:
         for name in ('path_weight', 'path_easing'):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f'{name} must be in [0, 1], got {getattr(self, name)}')
-        positive = ('lookahead', 'closeness_scale', 'closeness_eps', 'end_radius')
+        positive = ('lookahead', 'closeness_scale', 'closeness_eps', 'end_radius', 'speed_limit')
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
-        if self.max_steps < 1 or self.safety_radius < 0 or self.rate_threshold < 0:
+        if (self.max_steps < 1 or self.safety_radius < 0 or self.rate_threshold < 0
+                or self.speed_coef < 0):
             raise ValueError(
-                'max_steps must be >= 1 and safety_radius, rate_threshold >= 0, got '
-                f'{self.max_steps}, {self.safety_radius}, {self.rate_threshold}'
+                'max_steps must be >= 1 and safety_radius, rate_threshold, speed_coef >= 0, got '
+                f'{self.max_steps}, {self.safety_radius}, {self.rate_threshold}, '
+                f'{self.speed_coef}'
             )
 
 
@@ -86,6 +95,7 @@ def reward_terms(
     rates: np.ndarray,
     closeness: np.ndarray,
     progress_m: np.ndarray,
+    speed: np.ndarray,
     collided: np.ndarray,
     config: RewardConfig,
     weights: np.ndarray,
@@ -97,12 +107,14 @@ def reward_terms(
         rates (ndarray (N, 3)): body rates, rad/s.
         closeness (ndarray (N, n_el, n_az)): closeness grid.
         progress_m (ndarray (N,)): path gained this step, m.
+        speed (ndarray (N,)): |v|, m/s.
         collided (ndarray (N,) bool): the state is in collision (the crash penalty applies).
         config: weights.
         weights (ndarray (n_el, n_az)): β from :func:`ray_weights`.
 
     Returns:
-        dict of (N,) arrays: ``path``, ``smooth``, ``collision``, ``progress``, ``crash`` (the
+        dict of (N,) arrays: ``path``, ``smooth``, ``collision``, ``progress``, ``speed``,
+        ``crash`` (the
         unweighted terms) and ``total`` (the weighted sum).
     """
     r_pf = config.path_coef * (course_error**2 + elevation_error**2)
@@ -113,12 +125,14 @@ def reward_terms(
     ratio *= ratio
     r_ca = -ratio.sum(axis=(-2, -1), dtype=np.float64) / weights.sum()
     r_prog = config.progress_coef * progress_m
+    excess = np.maximum(speed - config.speed_limit, 0.0)
+    r_v = -config.speed_coef * excess * excess
     r_crash = np.where(collided, config.crash_penalty, 0.0)
     lam = config.path_weight
     if config.path_easing:  # the max over every ray is a cost the thesis reward need not pay
         lam_pf = lam * (1.0 - config.path_easing * closeness.max(axis=(-2, -1)))
     else:
         lam_pf = lam
-    total = lam_pf * r_pf + r_s + (1.0 - lam) * r_ca + r_prog + r_crash
-    return {'path': r_pf, 'smooth': r_s, 'collision': r_ca, 'progress': r_prog,
+    total = lam_pf * r_pf + r_s + (1.0 - lam) * r_ca + r_prog + r_v + r_crash
+    return {'path': r_pf, 'smooth': r_s, 'collision': r_ca, 'progress': r_prog, 'speed': r_v,
             'crash': r_crash, 'total': total}
