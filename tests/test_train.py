@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -72,6 +73,8 @@ def test_tiny_run_saves_resumes_and_loads(tmp_path):
     assert (run / 'checkpoints' / 'step_000000256_vecnormalize.pkl').is_file()
     meta = json.loads((run / 'metadata.json').read_text())
     assert meta['steps'] == 512 and meta['seed'] == 0 and meta['machine']['cpus'] >= 1
+    # The commit the code came from, marked when tracked files had changed (None outside git).
+    assert meta['git_commit'] is None or re.fullmatch(r'[0-9a-f]{40}(-dirty)?', meta['git_commit'])
     assert TrainConfig.load(run / 'config.yaml') == config  # the saved config round-trips
     # Resume from the first checkpoint and finish the curriculum.
     again = train(config, tmp_path / 'resumed', resume=run / 'checkpoints' / 'step_000000256.zip',
@@ -117,10 +120,12 @@ def test_stages_change_the_reward_and_a_checkpoint_flies_with_its_stages(tmp_pat
     config = dataclasses.replace(tiny_config(), stages=(
         Stage(('3d',), 256), Stage(('3d',), 256, reward={'crash_penalty': -7.0,
                                                          'safety_radius': 2.5},
-                                   ppo={'gamma': 0.9})))
+                                   ppo={'gamma': 0.9, 'learning_rate': 1e-5})))
     train(config, tmp_path, progress=False)
     assert PPO.load(tmp_path / 'checkpoints' / 'step_000000256.zip').gamma == config.ppo.gamma
-    assert PPO.load(tmp_path / 'model.zip').gamma == 0.9
+    last_model = PPO.load(tmp_path / 'model.zip')
+    assert last_model.gamma == 0.9 and last_model.learning_rate == 1e-5
+    assert last_model.lr_schedule(1.0) == pytest.approx(1e-5)
     first = PolicyController(tmp_path / 'checkpoints' / 'step_000000256.zip')
     assert first.sim_config.reward.crash_penalty == config.sim.reward.crash_penalty
     last = PolicyController(tmp_path / 'model.zip').sim_config.reward

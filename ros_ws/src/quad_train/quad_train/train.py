@@ -111,9 +111,9 @@ class PPOConfig:
     max_grad_norm: float = 0.5
 
 
-STAGE_PPO_FIELDS = ('gamma', 'gae_lambda', 'ent_coef')
-"""The PPO fields a stage may change: plain attributes of a running PPO (the others size its
-buffers or are schedules built once)."""
+STAGE_PPO_FIELDS = ('gamma', 'gae_lambda', 'ent_coef', 'learning_rate')
+"""The PPO fields a stage may change: plain attributes of a running PPO, and the learning rate,
+whose constant schedule is rebuilt (the others size its buffers or are schedules built once)."""
 
 
 def _thesis_stages() -> tuple[Stage, ...]:
@@ -202,9 +202,14 @@ def _changed(config: Any, changes: dict[str, Any], where: str) -> Any:
 
 
 def _git_commit() -> str | None:
+    """HEAD of the source tree, with ``-dirty`` when tracked files differ from it."""
+    def git(*args: str) -> str:
+        return subprocess.run(['git', *args], capture_output=True, text=True, check=True,
+                              cwd=Path(__file__).parent).stdout.strip()
+
     try:
-        return subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
-                              check=True, cwd=Path(__file__).parent).stdout.strip()
+        head = git('rev-parse', 'HEAD')
+        return head + ('-dirty' if git('status', '--porcelain', '--untracked-files=no') else '')
     except (OSError, subprocess.CalledProcessError):
         return None
 
@@ -237,7 +242,7 @@ def _callbacks(  # noqa: C901 (three small callback classes that share the run's
                 self.stage = stage
                 self.training_env.set_attr('scenario', config.stages[stage].scenario())
                 self.training_env.set_attr('reward', config.sim_at(stage).reward)
-                _set_discounting(self.model, config.ppo_at(stage))
+                _apply_stage_ppo(self.model, config.ppo_at(stage))
             self.logger.record('curriculum/stage', stage)
 
         def _on_step(self) -> bool:
@@ -319,13 +324,15 @@ def write_metadata(out_dir: Path, metadata: dict[str, Any], steps: int) -> None:
     (out_dir / 'metadata.json').write_text(json.dumps(public, indent=2) + '\n')
 
 
-def _set_discounting(model, ppo: PPOConfig) -> None:
+def _apply_stage_ppo(model, ppo: PPOConfig) -> None:
     """Apply a stage's ``STAGE_PPO_FIELDS`` to a PPO model, its rollout buffer and its
     VecNormalize (which discounts the returns it normalises rewards by)."""
+    from stable_baselines3.common.utils import FloatSchedule
     from stable_baselines3.common.vec_env import VecNormalize
 
     for name in STAGE_PPO_FIELDS:
         setattr(model, name, getattr(ppo, name))
+    model.lr_schedule = FloatSchedule(ppo.learning_rate)
     model.rollout_buffer.gamma, model.rollout_buffer.gae_lambda = ppo.gamma, ppo.gae_lambda
     if isinstance(model.get_env(), VecNormalize):
         model.get_env().gamma = ppo.gamma
