@@ -59,7 +59,8 @@ class StepResult:
 
     reward: np.ndarray
     terms: dict[str, np.ndarray]
-    """Unweighted reward terms ``path``, ``smooth``, ``collision``, ``progress``, ``crash``."""
+    """Unweighted reward terms ``path``, ``smooth``, ``collision``, ``progress``, ``speed``,
+    ``crash``."""
     terminated: np.ndarray
     truncated: np.ndarray
     reason: np.ndarray
