@@ -8,9 +8,13 @@
 #   4:   a crash penalty of -2000, and walls of spheres across the path that must be flown
 #        over, under or round. At 6 m/s a crash comes 3 s after the sphere shows; discounted
 #        over those 300 steps (0.995^300 = 0.22) -500 weighed about what the detour's path
-#        penalty does, and the policy flew straight on. Tried first and dropped (runaways:
+#        penalty does, and the policy flew straight on. 12 M steps: the shipped policy is the
+#        60 M checkpoint, picked on episodes of another seed. Tried first and dropped (runaways:
 #        the vehicle left the path for good once nothing ended a hopeless episode): no r_min
 #        with the path term eased near obstacles; no r_min with gamma 0.999.
+#   Then tried as a stage 5 of 10 M steps from 60 M, none better than the ±0.1 the collision
+#   rate swings by between checkpoints: a 2 m collision margin in training, the same with a
+#   speed penalty above 8 m/s, path easing 0.8 (keeping r_min), learning rate 1e-4.
 name: fast
 seed: 0
 n_envs: 64
@@ -19,7 +23,7 @@ stages:
   - {scenarios: [3d, 3d-obstacles], weights: [0.3, 0.7], steps: 15000000,
      reward: {crash_penalty: -50.0}}
   - {scenarios: [3d, 3d-obstacles], weights: [0.3, 0.7], steps: 30000000}
-  - {scenarios: [3d, 3d-obstacles, 3d-walls], weights: [0.2, 0.55, 0.25], steps: 30000000,
+  - {scenarios: [3d, 3d-obstacles, 3d-walls], weights: [0.2, 0.55, 0.25], steps: 12000000,
      reward: {crash_penalty: -2000.0}}
 sim:
   action: rate_command
