@@ -218,7 +218,8 @@ def _rk4(s: list, forces, params: QuadParams, coriolis: bool) -> list:
 
 PER_ROW_MAX = 16
 """Batches up to this size are integrated row by row in Python floats: a float RK4 step costs
-~20 us a vehicle, the NumPy one ~450 us whatever the size up to a few hundred (2-core VM)."""
+~20 us a vehicle, the NumPy one ~450 us whatever the size up to a few hundred; whole env
+steps cross over between 16 and 24 vehicles (2-core VM)."""
 
 
 def step(

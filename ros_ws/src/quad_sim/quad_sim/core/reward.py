@@ -11,7 +11,7 @@ Per step ``r = λ_e r_pf + r_s + (1 - λ) r_ca + r_prog + r_v`` with
   default; the thesis reward has no incentive to move along the path at all;
 - speed ``r_v = -c_v max(|v| - v_max, 0)²``: not in the thesis, 0 by default; a policy paid
   for progress also dodges obstacles at 15-25 m/s, and at that speed the 1 m safety radius is
-  gone before it can turn.
+  gone before it can turn (as a fine-tuning stage it did not help: policies/default/MODEL_CARD.md).
 
 and, not in the thesis either (0 by default), a one-off ``crash_penalty`` on the step of a
 collision: with a reward that is negative at every step, ending early is otherwise cheap.
@@ -114,8 +114,7 @@ def reward_terms(
 
     Returns:
         dict of (N,) arrays: ``path``, ``smooth``, ``collision``, ``progress``, ``speed``,
-        ``crash`` (the
-        unweighted terms) and ``total`` (the weighted sum).
+        ``crash`` (the unweighted terms) and ``total`` (the weighted sum).
     """
     r_pf = config.path_coef * (course_error**2 + elevation_error**2)
     r_s = -np.sum(np.where(np.abs(rates) > config.rate_threshold, rates * rates, 0.0), axis=-1)
