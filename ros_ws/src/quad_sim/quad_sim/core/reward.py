@@ -11,7 +11,8 @@ Per step ``r = λ_e r_pf + r_s + (1 - λ) r_ca + r_prog + r_v`` with
   default; the thesis reward has no incentive to move along the path at all;
 - speed ``r_v = -c_v max(|v| - v_max, 0)²``: not in the thesis, 0 by default; a policy paid
   for progress also dodges obstacles at 15-25 m/s, and at that speed the 1 m safety radius is
-  gone before it can turn (as a fine-tuning stage it did not help: policies/default/MODEL_CARD.md).
+  gone before it can turn (as a fine-tuning stage it did not help:
+  policies/default/MODEL_CARD.md).
 
 and, not in the thesis either (0 by default), a one-off ``crash_penalty`` on the step of a
 collision: with a reward that is negative at every step, ending early is otherwise cheap.
