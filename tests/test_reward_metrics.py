@@ -16,8 +16,9 @@ BETA = ray_weights(LidarConfig())
 def terms(chi=0.0, ups=0.0, rates=(0, 0, 0), closeness=None, ds=0.0, speed=0.0,
           collided=False, config=CFG):
     c = np.zeros((1, 15, 15)) if closeness is None else closeness[None]
+    velocity = np.array([[0.6 * speed, 0.0, -0.8 * speed]])  # |v| = speed
     return reward_terms(np.array([chi]), np.array([ups]), np.array([rates], float), c,
-                        np.array([ds]), np.array([speed]), np.array([collided]), config, BETA)
+                        np.array([ds]), velocity, np.array([collided]), config, BETA)
 
 
 def test_ray_weights_favour_ahead_and_level():

@@ -96,7 +96,7 @@ def reward_terms(
     rates: np.ndarray,
     closeness: np.ndarray,
     progress_m: np.ndarray,
-    speed: np.ndarray,
+    velocity: np.ndarray,
     collided: np.ndarray,
     config: RewardConfig,
     weights: np.ndarray,
@@ -108,7 +108,7 @@ def reward_terms(
         rates (ndarray (N, 3)): body rates, rad/s.
         closeness (ndarray (N, n_el, n_az)): closeness grid.
         progress_m (ndarray (N,)): path gained this step, m.
-        speed (ndarray (N,)): |v|, m/s.
+        velocity (ndarray (N, 3)): linear velocity (any frame), m/s.
         collided (ndarray (N,) bool): the state is in collision (the crash penalty applies).
         config: weights.
         weights (ndarray (n_el, n_az)): β from :func:`ray_weights`.
@@ -125,8 +125,12 @@ def reward_terms(
     ratio *= ratio
     r_ca = -ratio.sum(axis=(-2, -1), dtype=np.float64) / weights.sum()
     r_prog = config.progress_coef * progress_m
-    excess = np.maximum(speed - config.speed_limit, 0.0)
-    r_v = -config.speed_coef * excess * excess
+    if config.speed_coef:  # |v| is a cost the default reward need not pay every step
+        speed = np.sqrt(np.sum(velocity * velocity, axis=-1))
+        excess = np.maximum(speed - config.speed_limit, 0.0)
+        r_v = -config.speed_coef * excess * excess
+    else:
+        r_v = np.zeros_like(r_prog)
     r_crash = np.where(collided, config.crash_penalty, 0.0)
     lam = config.path_weight
     if config.path_easing:  # the max over every ray is a cost the thesis reward need not pay

@@ -223,7 +223,7 @@ class BatchSimulator:
             self.x[:, dynamics.ANGULAR_VELOCITY],
             self.closeness[:, 0],
             tr.s - s_before,
-            np.linalg.norm(self.x[:, dynamics.VELOCITY], axis=1),
+            self.x[:, dynamics.VELOCITY],
             self.collided,
             cfg.reward,
             self._weights,
