@@ -166,3 +166,25 @@ def test_render_returns_an_rgb_image():
     image = env.render()
     assert image.ndim == 3 and image.shape[2] == 3 and image.dtype == np.uint8
     assert image.std() > 0  # not blank
+
+
+def test_integrate_then_evaluate_is_one_step():
+    # The sim node publishes the state between the two halves; together they must be step().
+    whole, split = QuadPathColavEnv('3d-obstacles'), QuadPathColavEnv('3d-obstacles')
+    whole.reset(seed=4)
+    split.reset(seed=4)
+    forces = np.array([[-3.0, -4.0, -3.5, -4.5]])  # tilts and turns: every state term moves
+    for _ in range(150):
+        expected = whole.sim.step(forces)
+        x_before = split.sim.x.copy()
+        steps_before = split.sim.steps.copy()
+        split.sim.integrate(forces)
+        assert not np.array_equal(split.sim.x, x_before)
+        np.testing.assert_array_equal(split.sim.steps, steps_before)  # not yet scored
+        got = split.sim.evaluate()
+        np.testing.assert_array_equal(split.sim.x, whole.sim.x)
+        np.testing.assert_array_equal(got.reward, expected.reward)
+        np.testing.assert_array_equal(got.reason, expected.reason)
+        np.testing.assert_array_equal(split.sim.navigation, whole.sim.navigation)
+    with pytest.raises(RuntimeError, match='exactly once'):
+        split.sim.evaluate()

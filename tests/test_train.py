@@ -86,6 +86,16 @@ def test_tiny_run_saves_resumes_and_loads(tmp_path):
            'lidar': np.zeros((3, 1, 15, 15), np.float32)}
     actions, _ = controller.predict(obs)
     assert actions.shape == (3, 4) and np.all(np.abs(actions) <= 1.0)
+    # Its fast path gives SB3's own predict, batched and single, bit for bit.
+    rng = np.random.default_rng(0)
+    obs = {'navigation': rng.normal(0, 3, (5, 17)).astype(np.float32),
+           'lidar': rng.uniform(0, 1, (5, 1, 15, 15)).astype(np.float32)}
+    expected, _ = controller.model.predict(controller.normalize(obs), deterministic=True)
+    np.testing.assert_array_equal(controller.predict(obs)[0], expected)
+    single = {k: v[2] for k, v in obs.items()}  # (a batch of one sums in another order)
+    expected, _ = controller.model.predict(controller.normalize(single), deterministic=True)
+    assert expected.shape == (4,)
+    np.testing.assert_array_equal(controller.predict(single)[0], expected)
 
 
 def test_stage_lookup_and_bad_configs():

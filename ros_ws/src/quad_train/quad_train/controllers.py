@@ -116,9 +116,21 @@ class PolicyController:
         state: object = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
-    ) -> tuple[np.ndarray, object]:
-        return self.model.predict(self.normalize(observation), state, episode_start,
-                                  deterministic)
+    ) -> tuple[np.ndarray, None]:
+        """SB3's ``PPO.predict`` of the normalised observation, batched ``(N, ...)`` or single,
+        without its per-call space checks and conversions: on one observation (the policy
+        node's every step) they cost as much as the network. The same actions (tested)."""
+        import torch
+
+        obs = self.normalize(observation)
+        single = np.ndim(obs['navigation']) == 1
+        tensors = {k: torch.as_tensor(np.asarray(v, dtype=np.float32)[None] if single else v,
+                                      dtype=torch.float32) for k, v in obs.items()}
+        with torch.no_grad():
+            actions = self.model.policy._predict(tensors, deterministic=deterministic).numpy()
+        space = self.model.action_space
+        actions = np.clip(actions.reshape(-1, *space.shape), space.low, space.high)
+        return (actions[0] if single else actions), None
 
 
 def load_controller(name: str, config: SimConfig | None = None) -> Controller:

@@ -92,7 +92,7 @@ def mix(thrust: np.ndarray, moments: np.ndarray, params: QuadParams = QuadParams
     """Rotor forces (N, 4) for a collective body z force ``thrust`` (N,) (negative lifts) and
     moments (N, 3), by the inverse of B, saturated to [F_min, F_max]."""
     wrench = np.concatenate((np.asarray(thrust, dtype=float)[:, None], moments), axis=-1)
-    forces = wrench @ np.linalg.inv(params.allocation).T
+    forces = wrench @ params.mixing.T
     return np.clip(forces, params.force_min, params.force_max)
 
 

@@ -67,6 +67,9 @@ class QuadParams:
     """Saturation of each body rate, rad/s (keeps RK4 inside its stability region)."""
     allocation: np.ndarray = field(init=False, repr=False, compare=False)
     """B without its zero rows, (4, 4): rotor forces to [Z, L, M, N]."""
+    mixing: np.ndarray = field(init=False, repr=False, compare=False)
+    """The inverse of ``allocation``: [Z, L, M, N] to rotor forces (the inner loops mix
+    through it every step)."""
 
     def __post_init__(self) -> None:
         checks = {
@@ -91,8 +94,10 @@ class QuadParams:
         b = np.array(
             [[1, 1, 1, 1], [0, -lv, 0, lv], [-lv, 0, lv, 0], [-lam, lam, -lam, lam]], dtype=float
         )
-        b.flags.writeable = False
-        object.__setattr__(self, 'allocation', b)
+        mixing = np.linalg.inv(b)
+        for name, matrix in (('allocation', b), ('mixing', mixing)):
+            matrix.flags.writeable = False
+            object.__setattr__(self, name, matrix)
 
     @property
     def hover_force(self) -> float:

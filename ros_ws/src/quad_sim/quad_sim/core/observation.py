@@ -62,6 +62,30 @@ def navigation(nu: np.ndarray, euler: np.ndarray, tracking: Tracking) -> np.ndar
     ).astype(np.float32)
 
 
+def observe_navigation(
+    path: QPMI,
+    x: np.ndarray,
+    lookaheads: tuple[float, ...],
+    previous: Tracking | None = None,
+    euler: np.ndarray | None = None,
+) -> tuple[Tracking, np.ndarray]:
+    """The tracking and the navigation vector (N, 17) of N packed states ``x`` (N, 13).
+    ``previous`` is the last step's tracking, which seeds the closest-point search; None at
+    the start of an episode, where the search starts at s = 0. ``euler`` (N, 3) are the
+    states' Euler angles if the caller has them already (the LIDAR needs them too)."""
+    quat = x[:, dynamics.QUATERNION]
+    velocity_ned = frames.rotate(quat, x[:, dynamics.VELOCITY])
+    s_hint = np.zeros(len(x)) if previous is None else previous.s
+    tracking = track(path, x[:, dynamics.POSITION], velocity_ned, s_hint, lookaheads, previous)
+    euler = frames.quat_to_euler(quat) if euler is None else euler
+    return tracking, navigation(x[:, dynamics.VELOCITY.start:], euler, tracking)
+
+
+def lidar_grid(ranges: np.ndarray, max_range: float) -> np.ndarray:
+    """The ``lidar`` observation (N, 1, H, W) float32 of ranges (N, H, W)."""
+    return closeness(ranges, max_range).astype(np.float32)[:, None]
+
+
 def observe(
     path: QPMI,
     x: np.ndarray,
@@ -72,16 +96,9 @@ def observe(
     euler: np.ndarray | None = None,
 ) -> tuple[Tracking, np.ndarray, np.ndarray]:
     """The observation of N packed states ``x`` (N, 13) with LIDAR ranges (N, H, W):
-    (tracking, navigation (N, 17), closeness (N, 1, H, W) float32). ``previous`` is the last
-    step's tracking, which seeds the closest-point search; None at the start of an episode,
-    where the search starts at s = 0. ``euler`` (N, 3) are the states' Euler angles if the
-    caller has them already (the LIDAR needs them too). The simulator and the ROS policy node
-    both call this, so a policy sees the same numbers in training and on the twin."""
-    quat = x[:, dynamics.QUATERNION]
-    velocity_ned = frames.rotate(quat, x[:, dynamics.VELOCITY])
-    s_hint = np.zeros(len(x)) if previous is None else previous.s
-    tracking = track(path, x[:, dynamics.POSITION], velocity_ned, s_hint, lookaheads, previous)
-    euler = frames.quat_to_euler(quat) if euler is None else euler
-    nav = navigation(x[:, dynamics.VELOCITY.start:], euler, tracking)
-    grid = closeness(ranges, max_range).astype(np.float32)[:, None]
-    return tracking, nav, grid
+    (tracking, navigation (N, 17), closeness (N, 1, H, W) float32), from
+    :func:`observe_navigation` and :func:`lidar_grid`. The simulator and the ROS policy node
+    both build it from these, so a policy sees the same numbers in training and on the
+    twin."""
+    tracking, nav = observe_navigation(path, x, lookaheads, previous, euler)
+    return tracking, nav, lidar_grid(ranges, max_range)

@@ -108,6 +108,7 @@ class BatchSimulator:
         self.total_reward = np.zeros(n)
         self.collided = np.zeros(n, dtype=bool)
         self.scenarios: list[Scenario | None] = [None] * n
+        self._unevaluated = False  # integrate() has moved x on and evaluate() is due
         nav_size = 9 + 2 * len(config.lookaheads) + 2
         self.navigation = np.zeros((n, nav_size), dtype=np.float32)
         self.closeness = np.zeros((n, 1, *config.lidar.shape), dtype=np.float32)
@@ -193,12 +194,21 @@ class BatchSimulator:
         return self.step(actions_to_forces(actions, rates, self.config))
 
     def step(self, forces: np.ndarray) -> StepResult:
-        """Apply rotor forces (N, 4), N, for one step and evaluate the new state.
+        """Apply rotor forces (N, 4), N, for one step and evaluate the new state:
+        :meth:`integrate` then :meth:`evaluate`.
 
         Raises:
             ValueError: forces of the wrong shape, or NaN/inf among them (names the rows).
             FloatingPointError: a non-finite state (names the rows; should never happen).
         """
+        self.integrate(forces)
+        return self.evaluate()
+
+    def integrate(self, forces: np.ndarray) -> None:
+        """The dynamics half of :meth:`step`: ``x`` moves on by one step, while the sensing,
+        tracking and counters still describe the previous state until :meth:`evaluate`. The
+        twin's sim node publishes the new state in between, so the other nodes start on it
+        while the sim scores it."""
         if self.paths is None:
             raise RuntimeError('call reset() for every vehicle before step()')
         forces = np.asarray(forces, dtype=float)
@@ -209,12 +219,21 @@ class BatchSimulator:
         if not np.isfinite(forces).all():
             bad = np.flatnonzero(~np.isfinite(forces).all(axis=1))
             raise ValueError(f'non-finite rotor forces for vehicles {bad}')
+        x = dynamics.step(self.x, forces, self.config.params, self.config.model)
+        if not np.isfinite(x).all():
+            bad = np.flatnonzero(~np.isfinite(x).all(axis=1))
+            raise FloatingPointError(f'non-finite state for vehicles {bad}')
+        self.x = x
+        self._unevaluated = True
+
+    def evaluate(self) -> StepResult:
+        """The sensing, reward and episode-end half of :meth:`step`, for the state that
+        :meth:`integrate` reached (once: a second call would count the step twice)."""
+        if not self._unevaluated:
+            raise RuntimeError('evaluate() follows each integrate() exactly once')
+        self._unevaluated = False
         cfg = self.config
         s_before = self.tracking.s
-        self.x = dynamics.step(self.x, forces, cfg.params, cfg.model)
-        if not np.isfinite(self.x).all():
-            bad = np.flatnonzero(~np.isfinite(self.x).all(axis=1))
-            raise FloatingPointError(f'non-finite state for vehicles {bad}')
         self._sense(slice(None))
         tr = self.tracking
         terms = reward_terms(

@@ -1,8 +1,9 @@
 """policy_node: the observation from the messages, a controller, the rotor-force command.
 
 For every state (``odom``) and the scan with the same stamp it builds exactly the observation
-the Gymnasium env gives (:func:`quad_sim.core.observation.observe`, the same closest-point
-tracking), asks the controller (``baseline``, ``default`` = the shipped policy, or a policy
+the Gymnasium env gives (:mod:`quad_sim.core.observation`, the same closest-point tracking:
+the navigation part as soon as the state arrives, while the LIDAR node is still scanning it),
+asks the controller (``baseline``, ``default`` = the shipped policy, or a policy
 ``.zip``), and publishes the rotor forces stamped like the state. A stamp it has answered
 before gets the same command again (the sim re-sends states in lockstep); a stamp that does
 not follow the previous one by one step starts a new episode (tracking restarts at s = 0).
@@ -20,7 +21,8 @@ from rclpy.node import Node
 
 from quad_sim.core import dynamics
 from quad_sim.core.control import BaselineController
-from quad_sim.core.observation import observe
+from quad_sim.core.observation import lidar_grid
+from quad_sim.core.observation import observe_navigation
 from quad_sim.core.path import QPMI
 from quad_sim.core.simulator import actions_to_forces
 from quad_sim.ros import common
@@ -56,10 +58,11 @@ class PolicyNode(Node):
                 f'says {self.config.action!r}: leave config empty or use its run config.yaml')
         self.dt = self.config.params.step_size
         self.path: QPMI | None = None
-        self.states: dict[tuple[int, int], np.ndarray] = {}
+        self.states: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}  # (x, nav)
         self.scans: dict[tuple[int, int], np.ndarray] = {}
         self.last: tuple[tuple[int, int], conv.JointState] | None = None
-        self.last_tick: int | None = None
+        self.last_tick: int | None = None  # of the latest state prepared
+        self.prepared: tuple[tuple[int, int], tuple[np.ndarray, np.ndarray]] | None = None
         self.tracking = None  # at the previous step, None at the start of an episode
         self.latency_ms: list[float] = []
         self.pub = self.create_publisher(conv.JointState, common.COMMAND, common.STREAM)
@@ -73,6 +76,10 @@ class PolicyNode(Node):
             self.path = QPMI(conv.path_to_waypoints(msg))
         except (conv.MessageError, ValueError) as err:
             self.get_logger().error(f'rejected path: {err}', throttle_duration_sec=1.0)
+            return
+        # A state that came before its episode's path was tracked on the old one: the re-send
+        # of that stamp gets a fresh answer.
+        self.prepared = self.last = None
 
     def _on_odom(self, msg: conv.Odometry) -> None:
         try:
@@ -80,7 +87,25 @@ class PolicyNode(Node):
         except conv.MessageError as err:
             self.get_logger().error(f'rejected odometry: {err}', throttle_duration_sec=1.0)
             return
-        self._pair(conv.stamp_key(msg.header.stamp), self.states, x, msg.header.stamp)
+        if self.path is None:
+            self.get_logger().warn('no path received yet: no command', throttle_duration_sec=2.0)
+            return
+        key = conv.stamp_key(msg.header.stamp)
+        self._pair(key, self.states, self.prepare(key, x), msg.header.stamp)
+
+    def prepare(self, key, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The state and its navigation vector; the tracking moves on once per stamp (a
+        re-sent state gets what it got before)."""
+        if self.prepared is not None and self.prepared[0] == key:
+            return self.prepared[1]
+        tick = round((key[0] + key[1] * 1e-9) / self.dt)
+        if self.last_tick is None or tick != self.last_tick + 1:
+            self.tracking = None  # a new episode: tracking restarts at s = 0
+        self.last_tick = tick
+        self.tracking, nav = observe_navigation(self.path, x[None], self.config.lookaheads,
+                                                self.tracking)
+        self.prepared = (key, (x, nav))
+        return x, nav
 
     def _on_scan(self, msg: conv.PointCloud2) -> None:
         try:
@@ -98,20 +123,13 @@ class PolicyNode(Node):
         for old in [k for k in store if k < key]:  # unpaired leftovers of earlier steps
             del store[old]
 
-    def answer(self, key, x: np.ndarray, ranges: np.ndarray, stamp: conv.Time) -> None:
+    def answer(self, key, prepared: tuple[np.ndarray, np.ndarray], ranges: np.ndarray,
+               stamp: conv.Time) -> None:
         if self.last is not None and self.last[0] == key:
             self.pub.publish(self.last[1])
             return
-        if self.path is None:
-            self.get_logger().warn('no path received yet: no command', throttle_duration_sec=2.0)
-            return
-        tick = round((key[0] + key[1] * 1e-9) / self.dt)
-        if self.last_tick is None or tick != self.last_tick + 1:
-            self.tracking = None  # a new episode: tracking restarts at s = 0
-        self.last_tick = tick
-        self.tracking, nav, grid = observe(self.path, x[None], ranges[None],
-                                           self.config.lookaheads, self.config.lidar.max_range,
-                                           self.tracking)
+        x, nav = prepared
+        grid = lidar_grid(ranges[None], self.config.lidar.max_range)
         start = time.perf_counter()
         action, _ = self.controller.predict({'navigation': nav, 'lidar': grid},
                                             deterministic=True)

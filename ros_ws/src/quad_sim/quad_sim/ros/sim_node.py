@@ -144,11 +144,17 @@ class SimNode(Node):
         if (self.mode == 'lockstep' and self.sim.steps[0] == 0
                 and self.odom_pub.get_subscription_count() < self.odom_subscribers):
             return  # the re-send timer tries again
+        self.publish_odometry()
+        self.publish_status()
+
+    def publish_odometry(self) -> None:
         stamp = self.stamp
         if self.mode == 'lockstep':
             self.clock_pub.publish(ClockMsg(clock=stamp))
         self.odom_pub.publish(conv.state_to_odometry(self.sim.x[0], stamp))
         self.sends += 1
+
+    def publish_status(self) -> None:
         tr = self.sim.tracking
         self.status_pub.publish(conv.status_message({
             'episode': self.episode, 'step': int(self.sim.steps[0]),
@@ -159,9 +165,13 @@ class SimNode(Node):
         }))
 
     def step(self, forces: np.ndarray) -> None:
-        result = self.sim.step(forces[None, :])
+        self.sim.integrate(forces[None, :])
         self.tick += 1
         self.sends = 0
+        # The new state goes out before the sim scores it: the LIDAR and policy nodes work
+        # on it meanwhile (in lockstep their answer cannot come before this callback ends).
+        self.publish_odometry()
+        result = self.sim.evaluate()
         self.last_reward = float(result.reward[0])
         reason = EndReason(int(result.reason[0]))
         if reason:
@@ -170,7 +180,7 @@ class SimNode(Node):
             self.get_logger().info(
                 f'episode {self.episode} ended: {reason.label} after {self.sim.steps[0]} '
                 f'steps, progress {self.sim.tracking.progress[0]:.3f}')
-        self.publish_state()
+        self.publish_status()
 
     def _on_command(self, msg: conv.JointState) -> None:
         try:
