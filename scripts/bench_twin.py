@@ -9,8 +9,9 @@ Prints a markdown table of:
   10 ms (as the odometry arrives) and the count of steps flown on the failsafe;
 - inference latency of the baseline and of a PPO policy with the thesis network (median, p99
   per call, as the policy node calls it);
-- what bounds lockstep: each node's own per-step callback (conversions, core, publishing to no
-  subscriber) timed in this one process, and the rate their sum allows with free delivery.
+- what bounds lockstep: each part of the nodes' per-step callbacks (conversions, core,
+  publishing to no subscriber) timed in this one process, and the rate their sum allows with
+  free delivery, all in series or with the parts that overlap the LIDAR scan on another core.
 
     python scripts/bench_twin.py [--realtime-seconds 60] [--quick]
 """
@@ -165,10 +166,12 @@ def inference() -> dict[str, np.ndarray]:
 
 
 def callback_costs(steps: int = 2000) -> dict[str, float]:
-    """Median ms of each lockstep node's per-step callback, called directly in this process:
-    the sim stepping on a command, the LIDAR node answering a state, the policy node answering
-    a state and its scan (baseline controller; the vehicle hovers 10 m before a sphere, so
-    every ray is cast against it)."""
+    """Median ms of each part of the lockstep nodes' per-step callbacks, called directly in
+    this process (conversions, core, publishing to no subscriber; baseline controller; the
+    vehicle hovers 10 m before a sphere, so every ray is cast against it). In the loop the
+    parts run in this order, those marked 'overlapped' while the LIDAR node scans: the sim
+    integrating and publishing the state, then scoring it (overlapped); the LIDAR node; the
+    policy node tracking the state (overlapped) and answering its scan."""
     from quad_sim.core.scenarios import BUILTIN
     from quad_sim.ros.lidar_node import LidarNode
     from quad_sim.ros.policy_node import PolicyNode
@@ -184,30 +187,35 @@ def callback_costs(steps: int = 2000) -> dict[str, float]:
     sim._on_start(conv.start_to_pose(layout.start_position, layout.start_yaw, stamp))
     lidar._on_obstacles(conv.spheres_to_markers(layout.centers, layout.radii, stamp))
     policy._on_path(conv.waypoints_to_path(layout.waypoints, stamp))
-    clouds: list = []
-    publish = lidar.pub.publish
+    sent: dict[str, list] = {'odom': [], 'scan': []}
 
-    def publish_and_keep(cloud):  # the policy answers the very cloud the LIDAR node sent
-        clouds.append(cloud)
-        publish(cloud)
+    def keep(publisher, what):  # the next node answers the very message this one sent
+        publish = publisher.publish
 
-    lidar.pub.publish = publish_and_keep
-    times = {'sim_node': [], 'lidar_node': [], 'policy_node': []}
+        def publish_and_keep(msg):
+            publish(msg)
+            sent[what].append((msg, time.perf_counter()))
+        publisher.publish = publish_and_keep
+
+    keep(sim.odom_pub, 'odom')
+    keep(lidar.pub, 'scan')
+    names = ('sim_node to odom', 'sim_node scoring (overlapped)', 'lidar_node',
+             'policy_node tracking (overlapped)', 'policy_node answering the scan')
+    times: dict[str, list[float]] = {name: [] for name in names}
     hover = conv.forces_to_command(np.full(4, sim.config.params.hover_force), stamp)
-    for k in range(steps):
+    for _ in range(steps):
         t0 = time.perf_counter()
         sim.step(conv.command_to_forces(hover))
-        t1 = time.perf_counter()
-        odom = conv.state_to_odometry(sim.sim.x[0], conv.to_time(k * 0.01))
         t2 = time.perf_counter()
+        odom, t1 = sent['odom'].pop()
         lidar._on_odom(odom)
         t3 = time.perf_counter()
         policy._on_odom(odom)
-        policy._on_scan(clouds.pop())
         t4 = time.perf_counter()
-        times['sim_node'].append(t1 - t0)
-        times['lidar_node'].append(t3 - t2)
-        times['policy_node'].append(t4 - t3)
+        policy._on_scan(sent['scan'].pop()[0])
+        t5 = time.perf_counter()
+        for name, dt in zip(names, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)):
+            times[name].append(dt)
     for node in (sim, lidar, policy):
         node.destroy_node()
     return {name: 1e3 * float(np.median(t[100:])) for name, t in times.items()}
@@ -247,8 +255,11 @@ def main() -> None:
     for name, ms in costs.items():
         print(f'| per-step callback of {name}, in one process | median {ms:.3f} ms |')
     total = sum(costs.values())
-    print(f'| lockstep bound by the callbacks alone (free DDS) | {total:.3f} ms per step = '
-          f'{1e3 / total:,.0f} steps/s |')
+    critical = sum(ms for name, ms in costs.items() if 'overlapped' not in name)
+    print(f'| lockstep bound by the callbacks alone (free DDS), all in series | {total:.3f} ms '
+          f'per step = {1e3 / total:,.0f} steps/s |')
+    print(f'| the same, the overlapped parts on another core | {critical:.3f} ms per step = '
+          f'{1e3 / critical:,.0f} steps/s |')
 
 
 if __name__ == '__main__':

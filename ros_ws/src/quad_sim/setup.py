@@ -22,7 +22,7 @@ setup(
         # executables there come as data files (links to bin/_entry, copied as files).
         ('lib/' + package_name, ['bin/' + n for n in NODES]),
     ],
-    install_requires=['setuptools', 'numpy', 'pyyaml', 'matplotlib', 'mcap'],
+    install_requires=['setuptools', 'numpy', 'numba', 'pyyaml', 'matplotlib', 'mcap'],
     python_requires='>=3.10',
     zip_safe=True,
     maintainer='quad_sim maintainers',

@@ -10,9 +10,11 @@ range when nothing is hit; a sensor inside a sphere reads 0.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from dataclasses import field
 
+import numba
 import numpy as np
 
 
@@ -86,53 +88,54 @@ def scan(
     Returns:
         ndarray (N, n_elevation, n_azimuth) float32: range of each ray, m, in [0, max_range].
     """
-    positions = np.asarray(positions, dtype=float)
+    positions = np.ascontiguousarray(positions, dtype=float)
     n = positions.shape[0]
-    centers = np.asarray(centers, dtype=float).reshape(n, -1, 3)
-    radii = np.asarray(radii, dtype=float).reshape(n, -1)
-    ranges = np.full((n, config.directions.shape[0]), config.max_range, dtype=np.float32)
-    oc = centers - positions[:, None, :]
-    dist_sq = np.einsum('nkj,nkj->nk', oc, oc)
-    # Only spheres that reach into range can be hit: compact them to the front so the
-    # (N, k, R) work scales with the spheres in view, not all of them.
-    reach = config.max_range + radii
-    visible = (radii > 0) & (dist_sq < reach * reach)
-    k = int(visible.sum(axis=1).max(initial=0))
-    if k == 0:
-        return ranges.reshape(n, *config.shape)
-    if k < radii.shape[1]:
-        order = np.argsort(~visible, axis=1, kind='stable')[:, :k]
-        rows = np.arange(n)[:, None]
-        oc, dist_sq = oc[rows, order], dist_sq[rows, order]
-        radii, visible = radii[rows, order], visible[rows, order]
-    # Rotate the spheres into the sensor frame, (Rz(ψ) Ry(θ))ᵀ, instead of rotating every
-    # ray: then one (N k, 3) x (3, R) product gives each ray's distance to closest approach.
-    cy, sy = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    cp, sp = np.cos(pitch)[:, None], np.sin(pitch)[:, None]
-    hx = cy * oc[..., 0] + sy * oc[..., 1]
-    local = np.stack(
-        (cp * hx - sp * oc[..., 2], cy * oc[..., 1] - sy * oc[..., 0], sp * hx + cp * oc[..., 2]),
-        axis=-1,
-    )
-    # float32 here: ranges need no better than µm, and these (N, k, R) arrays are most of a
-    # step's memory traffic. In-place operations keep it to a few passes.
-    dirs = config.directions.T.astype(np.float32)
-    tca = (local.reshape(-1, 3).astype(np.float32) @ dirs).reshape(n, k, -1)  # (N, k, R)
-    # From outside a sphere, a ray hits it iff its distance to closest approach tca reaches
-    # the tangent length sqrt(|oc|² - r²); the hit is at tca - sqrt(tca² - |oc|² + r²).
-    c = (radii * radii - dist_sq).astype(np.float32)
-    tangent = np.where(visible, np.sqrt(np.maximum(-c, 0.0)), np.inf).astype(np.float32)
-    miss = tca < tangent[..., None]
-    t = tca * tca
-    t += c[..., None]
-    np.maximum(t, 0.0, out=t)
-    np.sqrt(t, out=t)
-    np.subtract(tca, t, out=t)
-    np.putmask(t, miss, np.float32(np.inf))
-    np.minimum(ranges, t.min(axis=1), out=ranges)
-    inside = np.any(visible & (dist_sq <= radii * radii), axis=1)
-    ranges[inside] = 0.0
+    centers = np.ascontiguousarray(centers, dtype=float).reshape(n, -1, 3)
+    radii = np.ascontiguousarray(radii, dtype=float).reshape(n, -1)
+    yaw = np.ascontiguousarray(yaw, dtype=float).reshape(n)
+    pitch = np.ascontiguousarray(pitch, dtype=float).reshape(n)
+    ranges = np.empty((n, config.directions.shape[0]), dtype=np.float32)
+    _cast(positions, yaw, pitch, centers, radii, config.directions, config.max_range, ranges)
     return ranges.reshape(n, *config.shape)
+
+
+# Compiled: NumPy's version of this loop cost 5-20x more (a dozen calls on (N, K, R)
+# temporaries for N = 1024, call overhead for N = 1; scripts/bench_env.py), and the LIDAR was
+# the largest part of a step. Cached on disk, so only the first process after an install
+# compiles it.
+@numba.njit(cache=True)
+def _cast(positions, yaw, pitch, centers, radii, directions, max_range, out):
+    n, k = radii.shape
+    rays = directions.shape[0]
+    for i in range(n):
+        out[i, :] = max_range
+        cy, sy = math.cos(yaw[i]), math.sin(yaw[i])
+        cp, sp = math.cos(pitch[i]), math.sin(pitch[i])
+        for j in range(k):
+            r = radii[i, j]
+            ox = centers[i, j, 0] - positions[i, 0]
+            oy = centers[i, j, 1] - positions[i, 1]
+            oz = centers[i, j, 2] - positions[i, 2]
+            dist_sq = ox * ox + oy * oy + oz * oz
+            if r <= 0.0 or dist_sq >= (max_range + r) ** 2:
+                continue  # no sphere, or out of reach of every ray
+            if dist_sq <= r * r:
+                out[i, :] = 0.0  # the sensor is inside it
+                break
+            # The sphere in the sensor frame, (Rz(ψ) Ry(θ))ᵀ (oc), instead of every ray in
+            # the world: then a ray's distance to closest approach is one dot product.
+            hx = cy * ox + sy * oy
+            lx, ly, lz = cp * hx - sp * oz, cy * oy - sy * ox, sp * hx + cp * oz
+            # From outside, a ray hits iff its distance to closest approach tca reaches the
+            # tangent length sqrt(|oc|² - r²); the hit is at tca - sqrt(tca² - |oc|² + r²).
+            c = r * r - dist_sq
+            tangent = math.sqrt(-c)
+            for ray in range(rays):
+                tca = lx * directions[ray, 0] + ly * directions[ray, 1] + lz * directions[ray, 2]
+                if tca >= tangent:
+                    hit = tca - math.sqrt(max(tca * tca + c, 0.0))
+                    if hit < out[i, ray]:
+                        out[i, ray] = hit
 
 
 def closeness(ranges: np.ndarray, max_range: float) -> np.ndarray:

@@ -21,6 +21,10 @@ class LidarNode(Node):
         super().__init__('lidar_node')
         self.config = common.sim_config(self).lidar
         self.spheres: tuple[np.ndarray, np.ndarray] | None = None
+        # The ray loop compiles on its first call (or loads from Numba's cache): now, rather
+        # than on the first state of a realtime run.
+        lidar.scan(np.zeros((1, 3)), np.zeros(1), np.zeros(1), np.zeros((1, 0, 3)),
+                   np.zeros((1, 0)), self.config)
         self.pub = self.create_publisher(conv.PointCloud2, common.SCAN, common.STREAM)
         self.create_subscription(conv.MarkerArray, common.OBSTACLES, self._on_obstacles,
                                  common.LATCHED)
