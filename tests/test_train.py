@@ -14,6 +14,7 @@ from quad_train.train import PPOConfig
 from quad_train.train import Stage
 from quad_train.train import TrainConfig
 from quad_train.train import build_model
+from quad_train.train import save_policy
 from quad_train.train import train
 
 
@@ -53,6 +54,16 @@ def test_thesis_preset_builds_the_thesis_network(tmp_path):
     out = policy.features_extractor.cnn[:1](grid)
     rolled = policy.features_extractor.cnn[:1](torch.roll(grid, 3, dims=3))
     assert torch.allclose(torch.roll(out, 3, dims=3), rolled, atol=1e-6)
+    # Loaded for flying, one observation (PyTorch's own convolution) and a batch (oneDNN's)
+    # give SB3's actions.
+    controller = PolicyController(save_policy(model, tmp_path / 'thesis'))
+    rng = np.random.default_rng(1)
+    for n in (1, 32):
+        obs = {'navigation': rng.normal(0, 1, (n, 17)).astype(np.float32),
+               'lidar': rng.uniform(0, 1, (n, 1, 15, 15)).astype(np.float32)}
+        expected, _ = model.predict(controller.normalize(obs), deterministic=True)
+        np.testing.assert_allclose(controller.predict(obs)[0], expected, atol=1e-6)
+    assert torch.backends.mkldnn.enabled  # restored after the call
 
 
 def tiny_config():

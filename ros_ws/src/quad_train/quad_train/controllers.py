@@ -51,6 +51,10 @@ def _run_sim_config(model_file: Path, steps: int) -> SimConfig | None:
     return None
 
 
+_ONEDNN_MIN_BATCH = 8
+"""Observations per call above which the policy's convolutions run on oneDNN."""
+
+
 class PolicyController:
     """An SB3 PPO policy with the observation normalisation it was trained with.
 
@@ -126,8 +130,16 @@ class PolicyController:
         single = np.ndim(obs['navigation']) == 1
         tensors = {k: torch.as_tensor(np.asarray(v, dtype=np.float32)[None] if single else v,
                                       dtype=torch.float32) for k, v in obs.items()}
-        with torch.no_grad():
-            actions = self.model.policy._predict(tensors, deterministic=deterministic).numpy()
+        # oneDNN's convolution costs ~3x PyTorch's own on a handful of observations (thesis
+        # CNN, one observation: 0.57 against 0.18 ms) and wins from about a dozen on.
+        onednn = torch.backends.mkldnn.enabled
+        torch.backends.mkldnn.enabled = onednn and len(tensors['navigation']) > _ONEDNN_MIN_BATCH
+        try:
+            with torch.no_grad():
+                actions = self.model.policy._predict(tensors, deterministic=deterministic)
+        finally:
+            torch.backends.mkldnn.enabled = onednn
+        actions = actions.numpy()
         space = self.model.action_space
         actions = np.clip(actions.reshape(-1, *space.shape), space.low, space.high)
         return (actions[0] if single else actions), None
