@@ -8,12 +8,16 @@ The course and elevation errors are ``ssa(χ - χ_d) / π`` and ``ssa(υ - υ_d)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from quad_sim.core.frames import ssa
 from quad_sim.core.path import QPMI
+from quad_sim.core.path import azimuth_elevation
+from quad_sim.core.path import gauss_newton
+from quad_sim.core.path import point_and_tangent
 
 LOOKAHEADS_M: tuple[float, ...] = (1.0, 3.0, 5.0)
 """The look-ahead distances Δ of the observation, m; Δ = 3 m drives the reward."""
@@ -50,6 +54,52 @@ class Tracking:
     path_tangent: np.ndarray
 
 
+# Each formula once, compiled for one vehicle; the batch functions below and the fused
+# per-step tracking (:func:`track`) loop over it.
+
+@numba.njit(cache=True)
+def _frenet(dx, dy, dz, azimuth, elevation):
+    ca, sa = math.cos(azimuth), math.sin(azimuth)
+    ce, se = math.cos(elevation), math.sin(elevation)
+    # Ry(υ) with υ the pitch of the tangent: its x axis is [cos υ, 0, -sin υ] (climbing up).
+    horizontal = ca * dx + sa * dy
+    return ce * horizontal - se * dz, -sa * dx + ca * dy, se * horizontal + ce * dz
+
+
+@numba.njit(cache=True)
+def _ssa(angle):
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit(cache=True)
+def _lookahead(course, elevation, path_azimuth, path_elevation, e, h, delta):
+    chi_d = path_azimuth + math.atan2(-e, delta)
+    ups_d = path_elevation + math.atan2(h, math.sqrt(e * e + delta * delta))
+    # ssa lies in [-π, π), so the SPEC's clip to [-1, 1] never binds.
+    return _ssa(course - chi_d) / math.pi, _ssa(elevation - ups_d) / math.pi
+
+
+@numba.njit(cache=True)
+def _frenet_rows(d, azimuth, elevation, out):
+    for i in range(d.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = _frenet(d[i, 0], d[i, 1], d[i, 2], azimuth[i],
+                                                  elevation[i])
+
+
+@numba.njit(cache=True)
+def _course_rows(v, course, elevation):
+    for i in range(v.shape[0]):
+        course[i], elevation[i] = azimuth_elevation(v[i, 0], v[i, 1], v[i, 2])
+
+
+@numba.njit(cache=True)
+def _lookahead_rows(course, elevation, path_azimuth, path_elevation, e, h, deltas, chi, ups):
+    for i in range(course.shape[0]):
+        for k in range(deltas.shape[0]):
+            chi[i, k], ups[i, k] = _lookahead(course[i], elevation[i], path_azimuth[i],
+                                              path_elevation[i], e[i], h[i], deltas[k])
+
+
 def serret_frenet_errors(
     position: np.ndarray, path_point: np.ndarray, azimuth: np.ndarray, elevation: np.ndarray
 ) -> np.ndarray:
@@ -60,20 +110,17 @@ def serret_frenet_errors(
         azimuth, elevation (ndarray (N,)): χ_p and υ_p, rad.
     """
     d = np.asarray(position, dtype=float) - path_point
-    ca, sa = np.cos(azimuth), np.sin(azimuth)
-    ce, se = np.cos(elevation), np.sin(elevation)
-    # Ry(υ) with υ the pitch of the tangent: its x axis is [cos υ, 0, -sin υ] (climbing up).
-    horizontal = ca * d[:, 0] + sa * d[:, 1]
-    along = ce * horizontal - se * d[:, 2]
-    cross = -sa * d[:, 0] + ca * d[:, 1]
-    vertical = se * horizontal + ce * d[:, 2]
-    return np.stack((along, cross, vertical), axis=-1)
+    out = np.empty_like(d)
+    _frenet_rows(d, np.asarray(azimuth, dtype=float), np.asarray(elevation, dtype=float), out)
+    return out
 
 
 def course_and_elevation(velocity_ned: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Course χ = atan2(ẏ, ẋ) and flight-path elevation υ = atan2(-ż, |(ẋ, ẏ)|), rad."""
     v = np.asarray(velocity_ned, dtype=float)
-    return np.arctan2(v[:, 1], v[:, 0]), np.arctan2(-v[:, 2], np.hypot(v[:, 0], v[:, 1]))
+    course, elevation = np.empty(len(v)), np.empty(len(v))
+    _course_rows(v, course, elevation)
+    return course, elevation
 
 
 def lookahead_errors(
@@ -86,14 +133,36 @@ def lookahead_errors(
     lookaheads: tuple[float, ...] = LOOKAHEADS_M,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Normalised course and elevation errors (N, K) at each look-ahead Δ (SPEC §4)."""
-    delta = np.asarray(lookaheads, dtype=float)[None, :]
-    e, h = cross_track[:, None], vertical_track[:, None]
-    chi_d = path_azimuth[:, None] + np.arctan2(-e, delta)
-    ups_d = path_elevation[:, None] + np.arctan2(h, np.sqrt(e * e + delta * delta))
-    # ssa lies in [-π, π), so the SPEC's clip to [-1, 1] never binds.
-    chi_e = ssa(course[:, None] - chi_d) / np.pi
-    ups_e = ssa(elevation[:, None] - ups_d) / np.pi
-    return chi_e, ups_e
+    args = [np.asarray(a, dtype=float) for a in (course, elevation, path_azimuth,
+                                                 path_elevation, cross_track, vertical_track)]
+    deltas = np.asarray(lookaheads, dtype=float)
+    chi, ups = np.empty((len(args[0]), len(deltas))), np.empty((len(args[0]), len(deltas)))
+    _lookahead_rows(*args, deltas, chi, ups)
+    return chi, ups
+
+
+@numba.njit(cache=True)
+def _track(knots, cubics, length, last, rows, position, velocity, s_hint, previous, deltas,
+           s_out, eps, chi, ups, azimuth, elevation, point, tangent):
+    for i in range(position.shape[0]):
+        x, y, z = position[i, 0], position[i, 1], position[i, 2]
+        if previous.shape[0]:  # p(s) and p'(s) at the hint, from the last call
+            px, py, pz, tx, ty, tz = previous[i, 0], previous[i, 1], previous[i, 2], \
+                previous[i, 3], previous[i, 4], previous[i, 5]
+        else:
+            px, py, pz, tx, ty, tz = point_and_tangent(knots, cubics, length, last, rows[i],
+                                                       s_hint[i])
+        s = gauss_newton(s_hint[i], length[rows[i]], x, y, z, px, py, pz, tx, ty, tz)
+        px, py, pz, tx, ty, tz = point_and_tangent(knots, cubics, length, last, rows[i], s)
+        az, el = azimuth_elevation(tx, ty, tz)
+        along, e, h = _frenet(x - px, y - py, z - pz, az, el)
+        course, climb = azimuth_elevation(velocity[i, 0], velocity[i, 1], velocity[i, 2])
+        for k in range(deltas.shape[0]):
+            chi[i, k], ups[i, k] = _lookahead(course, climb, az, el, e, h, deltas[k])
+        s_out[i], azimuth[i], elevation[i] = s, az, el
+        eps[i, 0], eps[i, 1], eps[i, 2] = along, e, h
+        point[i, 0], point[i, 1], point[i, 2] = px, py, pz
+        tangent[i, 0], tangent[i, 1], tangent[i, 2] = tx, ty, tz
 
 
 def track(
@@ -118,18 +187,21 @@ def track(
     # One Gauss-Newton iteration per call: seeded by the previous step's s (< 0.3 m behind),
     # the lag it leaves is about κ d δ / (1 - κ d) for curvature κ, distance d and step δ,
     # i.e. millimetres near the path and ~0.1 m of s at 15 m off a tight bend.
-    if previous is None:
-        s = path.closest(position, s_hint, iterations=1)
-    else:
-        s = path.gauss_newton_step(position, s_hint, previous.path_point, previous.path_tangent)
-    point, tangent, azimuth, elevation_p = path.point_and_direction(s)
-    eps = serret_frenet_errors(position, point, azimuth, elevation_p)
-    course, elevation = course_and_elevation(velocity_ned)
-    chi_e, ups_e = lookahead_errors(
-        course, elevation, azimuth, elevation_p, eps[:, 1], eps[:, 2], lookaheads
-    )
-    length = path.length if path.batch_size > 1 else path.length[0]
+    position = np.asarray(position, dtype=float)
+    n, k = len(position), len(lookaheads)
+    s_hint = np.asarray(s_hint, dtype=float)
+    rows = path.rows_of(s_hint)
+    seed = (np.zeros((0, 6)) if previous is None
+            else np.concatenate((previous.path_point, previous.path_tangent), axis=1))
+    s, eps = np.empty(n), np.empty((n, 3))
+    chi_e, ups_e = np.empty((n, k)), np.empty((n, k))
+    azimuth, elevation = np.empty(n), np.empty(n)
+    point, tangent = np.empty((n, 3)), np.empty((n, 3))
+    _track(*path.arrays, rows, position,
+           np.asarray(velocity_ned, dtype=float), s_hint, seed,
+           np.asarray(lookaheads, dtype=float), s, eps, chi_e, ups_e, azimuth, elevation,
+           point, tangent)
     return Tracking(
-        s, s / length, eps[:, 0], eps[:, 1], eps[:, 2], chi_e, ups_e, azimuth, elevation_p,
-        point, tangent,
+        s, s / path.length[rows], eps[:, 0], eps[:, 1], eps[:, 2], chi_e, ups_e, azimuth,
+        elevation, point, tangent,
     )

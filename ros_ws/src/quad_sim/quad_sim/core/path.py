@@ -15,8 +15,10 @@ different numbers of waypoints.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 
 MAX_STEP_M = 1.0
@@ -126,38 +128,41 @@ class QPMI:
     def batch_size(self) -> int:
         return len(self.waypoints)
 
-    def _evaluate(self, s: np.ndarray, order: int) -> list[np.ndarray]:
-        """Position, and with ``order`` 1 also dp/ds, each (*s.shape, 3)."""
-        s = np.asarray(s, dtype=float)
+    @property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The batch as the compiled functions take it: knots (B, W), segment cubics
+        (B, W - 1, 4, 3), lengths (B,) and last segment indices (B,)."""
+        return self._knots, self._cubics, self.length, self._last_segment
+
+    def rows_of(self, s: np.ndarray) -> np.ndarray:
+        """The path row (intp, s.size) of every entry of a query array ``s``, flattened."""
         if self.batch_size == 1:
-            rows = 0
-            length, inner, last = self.length[0], self._knots[0, 1:-1], self._last_segment[0]
-        elif s.ndim > 0 and s.shape[0] == self.batch_size:
-            rows = np.arange(self.batch_size).reshape((-1,) + (1,) * (s.ndim - 1))
-            length = self.length.reshape(rows.shape)
-            inner = self._knots[:, 1:-1].reshape(rows.shape + (-1,))
-            last = self._last_segment.reshape(rows.shape)
-        else:
-            raise ValueError(
-                f'queries must have a leading dimension of {self.batch_size} (one row per path),'
-                f' got shape {s.shape}'
-            )
-        s = np.minimum(np.maximum(s, 0.0), length)
-        seg = np.minimum(np.count_nonzero(s[..., None] >= inner, axis=-1), last)
-        c = self._cubics[rows, seg]  # (*s.shape, 4, 3)
-        t = (s - self._knots[rows, seg])[..., None]
-        out = [c[..., 0, :] + t * (c[..., 1, :] + t * (c[..., 2, :] + t * c[..., 3, :]))]
-        if order >= 1:
-            out.append(c[..., 1, :] + t * (2.0 * c[..., 2, :] + 3.0 * t * c[..., 3, :]))
-        return out
+            return np.zeros(s.size, dtype=np.intp)
+        if s.ndim > 0 and s.shape[0] == self.batch_size:
+            return np.repeat(np.arange(self.batch_size), s.size // self.batch_size)
+        raise ValueError(
+            f'queries must have a leading dimension of {self.batch_size} (one row per path),'
+            f' got shape {s.shape}'
+        )
+
+    def point_and_direction(self, s: np.ndarray) -> tuple[np.ndarray, ...]:
+        """p(s) and p'(s) (*s.shape, 3) with χ_p and υ_p (each s.shape), from one evaluation;
+        s is clipped to [0, L]."""
+        s = np.asarray(s, dtype=float)
+        flat = np.ascontiguousarray(s).reshape(-1)
+        points, tangents = np.empty((flat.size, 3)), np.empty((flat.size, 3))
+        azimuth, elevation = np.empty(flat.size), np.empty(flat.size)
+        _evaluate(*self.arrays, self.rows_of(s), flat, points, tangents, azimuth, elevation)
+        return (points.reshape(*s.shape, 3), tangents.reshape(*s.shape, 3),
+                azimuth.reshape(s.shape), elevation.reshape(s.shape))
 
     def position(self, s: np.ndarray) -> np.ndarray:
         """NED position p(s) (*s.shape, 3), m; s is clipped to [0, L]."""
-        return self._evaluate(s, 0)[0]
+        return self.point_and_direction(s)[0]
 
     def tangent(self, s: np.ndarray) -> np.ndarray:
         """dp/ds (*s.shape, 3), unitless (about unit length)."""
-        return self._evaluate(s, 1)[1]
+        return self.point_and_direction(s)[1]
 
     def direction(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Path azimuth χ_p and elevation υ_p (rad, each s.shape) at s.
@@ -165,13 +170,6 @@ class QPMI:
         ``χ_p = atan2(y', x')``, ``υ_p = atan2(-z', sqrt(x'² + y'²))`` (positive climbs).
         """
         return self.point_and_direction(s)[2:]
-
-    def point_and_direction(self, s: np.ndarray) -> tuple[np.ndarray, ...]:
-        """p(s) and p'(s) (*s.shape, 3) with χ_p and υ_p (each s.shape), from one evaluation."""
-        point, d = self._evaluate(s, 1)
-        azimuth = np.arctan2(d[..., 1], d[..., 0])
-        elevation = np.arctan2(-d[..., 2], np.hypot(d[..., 0], d[..., 1]))
-        return point, d, azimuth, elevation
 
     def closest(
         self,
@@ -203,17 +201,71 @@ class QPMI:
             sq = np.sum((self.position(grid) - points[:, None, :]) ** 2, axis=-1)
             s = grid[np.arange(len(grid)), np.argmin(sq, axis=1)]
         for _ in range(iterations):
-            s = self.gauss_newton_step(points, s, *self._evaluate(s, 1))
+            s = self.gauss_newton_step(points, s, *self.point_and_direction(s)[:2])
         return s
 
     def gauss_newton_step(
         self, points: np.ndarray, s: np.ndarray, point: np.ndarray, tangent: np.ndarray
     ) -> np.ndarray:
         """One step of :meth:`closest` from s (N,), given p(s) and p'(s) (N, 3) there."""
-        length = self.length if self.batch_size > 1 else self.length[0]
-        step = np.sum((points - point) * tangent, axis=-1) / np.sum(tangent * tangent, axis=-1)
-        step = np.minimum(np.maximum(step, -MAX_STEP_M), MAX_STEP_M)
-        return np.minimum(np.maximum(s + step, 0.0), length)
+        s = np.asarray(s, dtype=float)
+        out = np.empty_like(s)
+        _gauss_newton_rows(self.length[self.rows_of(s)], np.asarray(points, dtype=float), s,
+                           point, tangent, out)
+        return out
+
+
+# The path's numerics, compiled: a query costs a few NumPy calls' overhead otherwise, and the
+# closest-point tracking of every step (guidance.track) runs these per vehicle.
+
+@numba.njit(cache=True)
+def point_and_tangent(knots, cubics, length, last, row, s):
+    """p(s) and p'(s) of path ``row`` of a batch's arrays, s clipped to [0, L]: six floats."""
+    s = min(max(s, 0.0), length[row])
+    seg = 0
+    for j in range(1, knots.shape[1] - 1):  # the inner knots (inf-padded: sorted)
+        if s < knots[row, j]:
+            break
+        seg += 1
+    seg = min(seg, last[row])
+    t = s - knots[row, seg]
+    c = cubics[row, seg]
+    return (c[0, 0] + t * (c[1, 0] + t * (c[2, 0] + t * c[3, 0])),
+            c[0, 1] + t * (c[1, 1] + t * (c[2, 1] + t * c[3, 1])),
+            c[0, 2] + t * (c[1, 2] + t * (c[2, 2] + t * c[3, 2])),
+            c[1, 0] + t * (2.0 * c[2, 0] + 3.0 * t * c[3, 0]),
+            c[1, 1] + t * (2.0 * c[2, 1] + 3.0 * t * c[3, 1]),
+            c[1, 2] + t * (2.0 * c[2, 2] + 3.0 * t * c[3, 2]))
+
+
+@numba.njit(cache=True)
+def azimuth_elevation(x, y, z):
+    """Azimuth atan2(y, x) and elevation atan2(-z, |(x, y)|) of a NED vector, rad."""
+    return math.atan2(y, x), math.atan2(-z, math.hypot(x, y))
+
+
+@numba.njit(cache=True)
+def gauss_newton(s, length, x, y, z, px, py, pz, tx, ty, tz):
+    """s moved towards the closest point to (x, y, z) from p(s), p'(s), by at most MAX_STEP_M."""
+    step = ((x - px) * tx + (y - py) * ty + (z - pz) * tz) / (tx * tx + ty * ty + tz * tz)
+    return min(max(s + min(max(step, -MAX_STEP_M), MAX_STEP_M), 0.0), length)
+
+
+@numba.njit(cache=True)
+def _evaluate(knots, cubics, length, last, rows, s, points, tangents, azimuth, elevation):
+    for i in range(s.shape[0]):
+        px, py, pz, tx, ty, tz = point_and_tangent(knots, cubics, length, last, rows[i], s[i])
+        points[i, 0], points[i, 1], points[i, 2] = px, py, pz
+        tangents[i, 0], tangents[i, 1], tangents[i, 2] = tx, ty, tz
+        azimuth[i], elevation[i] = azimuth_elevation(tx, ty, tz)
+
+
+@numba.njit(cache=True)
+def _gauss_newton_rows(length, points, s, point, tangent, out):
+    for i in range(s.shape[0]):
+        out[i] = gauss_newton(s[i], length[i], points[i, 0], points[i, 1], points[i, 2],
+                              point[i, 0], point[i, 1], point[i, 2],
+                              tangent[i, 0], tangent[i, 1], tangent[i, 2])
 
 
 def generate_waypoints(
