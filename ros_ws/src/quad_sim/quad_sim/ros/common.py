@@ -29,6 +29,7 @@ PATH = 'path'
 OBSTACLES = 'obstacles'
 START = 'start_pose'
 STATUS = 'episode/status'
+EPISODE_END = 'episode/end'
 RESET = 'reset'
 NEXT_EPISODE = 'next_episode'
 
@@ -37,6 +38,10 @@ NEXT_EPISODE = 'next_episode'
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      history=HistoryPolicy.KEEP_LAST)
+# Episode ends, once each: a supervisor that joins late still learns of the last few.
+EVENTS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                    history=HistoryPolicy.KEEP_LAST)
 # Per-step streams are reliable in both modes: in lockstep one lost message stalls the loop,
 # and the recorder must see every step; on loopback at 100 Hz reliability costs nothing.
 STREAM = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,

@@ -75,6 +75,8 @@ class SimNode(Node):
         self.odom_pub = self.create_publisher(conv.Odometry, common.ODOM, common.STREAM)
         self.status_pub = self.create_publisher(conv.DiagnosticStatus, common.STATUS,
                                                 common.STREAM)
+        self.end_pub = self.create_publisher(conv.DiagnosticStatus, common.EPISODE_END,
+                                             common.EVENTS)
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', common.STREAM)
         self.create_subscription(conv.Path, common.PATH, self._on_path, common.LATCHED)
         self.create_subscription(conv.MarkerArray, common.OBSTACLES, self._on_obstacles,
@@ -156,15 +158,18 @@ class SimNode(Node):
         self.odom_pub.publish(conv.state_to_odometry(self.sim.x[0], stamp))
         self.sends += 1
 
-    def publish_status(self) -> None:
+    def publish_status(self, ended: bool = False) -> None:
         tr = self.sim.tracking
-        self.status_pub.publish(conv.status_message({
+        status = conv.status_message({
             'episode': self.episode, 'step': int(self.sim.steps[0]),
             'progress': float(tr.progress[0]), 'cross_track_error': float(tr.cross_track[0]),
             'vertical_track_error': float(tr.vertical_track[0]),
             'collision': bool(self.sim.collided[0]), 'reward': self.last_reward,
             'end_reason': self.end_reason, 'missed_commands': self.missed,
-        }))
+        })
+        self.status_pub.publish(status)
+        if ended:
+            self.end_pub.publish(status)
 
     def step(self, forces: np.ndarray) -> None:
         self.sim.integrate(forces[None, :])
@@ -182,7 +187,7 @@ class SimNode(Node):
             self.get_logger().info(
                 f'episode {self.episode} ended: {reason.label} after {self.sim.steps[0]} '
                 f'steps, progress {self.sim.tracking.progress[0]:.3f}')
-        self.publish_status()
+        self.publish_status(ended=bool(reason))
 
     def _on_command(self, msg: conv.JointState) -> None:
         try:

@@ -4,7 +4,7 @@
          --record runs/x --episodes 1
 
 It starts path_node, sim_node, lidar_node and policy_node (and recorder_node with
-``--record``), watches ``episode/status``, asks path_node for the next episode until
+``--record``), watches ``episode/end``, asks path_node for the next episode until
 ``--episodes`` have ended, then stops every node (SIGINT to its process group, then SIGTERM,
 then SIGKILL). Ctrl-C or SIGTERM stop it the same way; a node that dies stops the twin, which
 says which node and with what exit code. Exit code: 0 when every episode ended, 1 otherwise.
@@ -95,8 +95,10 @@ class Supervisor(Node):
         self.ended: list[dict[str, str]] = []
         self.seen: set[str] = set()
         self.next_client = self.create_client(Trigger, common.NEXT_EPISODE)
-        self.create_subscription(conv.DiagnosticStatus, common.STATUS, self._on_status,
-                                 common.DEEP)
+        # The end of each episode only: a per-step subscriber would be one more process to
+        # wake every step (~10 % of the lockstep rate on 2 cores).
+        self.create_subscription(conv.DiagnosticStatus, common.EPISODE_END, self._on_status,
+                                 common.EVENTS)
 
     def _on_status(self, msg: conv.DiagnosticStatus) -> None:
         values = conv.status_values(msg)
