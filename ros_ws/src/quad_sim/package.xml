@@ -3,12 +3,11 @@
 <package format="3">
   <name>quad_sim</name>
   <version>0.1.0</version>
-  <description>Quadcopter digital twin for path following and collision avoidance: a batched NumPy simulation core (dynamics, QPMI path, guidance, LIDAR, scenarios, reward, metrics) and the ROS 2 nodes of the twin: sim, path, LIDAR, policy, recorder, replay, report.</description>
+  <description>Quadcopter digital twin for path following and collision avoidance: a batched NumPy/Numba simulation core (dynamics, QPMI path, guidance, LIDAR, scenarios, reward, metrics) and the ROS 2 nodes of the twin: sim, path, LIDAR, policy, recorder, replay, report.</description>
   <maintainer email="maintainers@quad-sim.invalid">quad_sim maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>rclpy</exec_depend>
@@ -21,8 +20,11 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
-  <!-- mcap (recording) comes from PyPI (requirements.txt); trained policies need quad_train,
-       which depends on this package, so it is not declared here (a cycle for colcon). -->
+  <!-- mcap (recording) and numba (the core's compiled loops) come from PyPI
+       (requirements.txt, docker/Dockerfile): rosdep's python3-numba key has no Ubuntu noble
+       (Jazzy) entry, so declaring it would break `rosdep install`. Trained policies need
+       quad_train, which depends on this package, so it is not declared here (a cycle for
+       colcon). -->
 
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
