@@ -62,3 +62,32 @@ def test_course_error_wraps_across_pi():
     # Flying south on a north path: |χ_e| is 1 minus the small look-ahead correction.
     tr = track([[50.0, 0.0, 0.0]], [[-1.0, 1e-9, 0.0]])
     assert np.abs(tr.course_error[0]) == pytest.approx(np.ones(3), abs=1e-6)
+
+
+def test_tracking_per_path_shared_path_and_seeded_step_agree():
+    rng = np.random.default_rng(5)
+    paths = [np.cumsum(rng.normal(0, 20, (5, 3)), axis=0) for _ in range(3)]
+    batch = QPMI(paths)
+    s_hint = np.array([10.0, 25.0, 40.0])
+    pos = batch.position(s_hint) + rng.normal(0, 2, (3, 3))
+    vel = rng.normal(0, 3, (3, 3))
+    first = guidance.track(batch, pos, vel, s_hint)
+    # Each row of a batch of paths is that path on its own.
+    for i, w in enumerate(paths):
+        alone = guidance.track(QPMI(w), pos[i:i + 1], vel[i:i + 1], s_hint[i:i + 1])
+        for name in ('s', 'cross_track', 'vertical_track', 'course_error', 'path_point'):
+            np.testing.assert_array_equal(getattr(alone, name)[0], getattr(first, name)[i])
+    # The next step, seeded with this one's path point and tangent, gives what evaluating
+    # them afresh gives; and one Gauss-Newton step lands near the converged closest point
+    # (the one-iteration lag of track(): ~0.1 m of s a few metres off these tight bends).
+    moved = pos + 0.2 * vel / np.linalg.norm(vel, axis=1, keepdims=True)
+    seeded = guidance.track(batch, moved, vel, first.s, previous=first)
+    fresh = guidance.track(batch, moved, vel, first.s)
+    for name in ('s', 'progress', 'along_track', 'cross_track', 'course_error',
+                 'elevation_error', 'path_tangent'):
+        np.testing.assert_array_equal(getattr(seeded, name), getattr(fresh, name))
+    closest = batch.closest(moved, first.s, iterations=20)
+    assert seeded.s == pytest.approx(closest, abs=0.2)
+    # A shared path tracks any number of vehicles.
+    shared = guidance.track(QPMI(paths[0]), moved, vel, first.s)
+    assert shared.s.shape == (3,) and np.all(np.isfinite(shared.course_error))
