@@ -4,7 +4,7 @@
 Prints a markdown table of:
 - DDS round trip between two processes (the floor everything stands on);
 - lockstep: the full four-node loop (sim, LIDAR, policy) over one baseline episode on ``3d``,
-  steps/s and real-time factor;
+  steps/s and real-time factor (timed by the sim, from its first step to the last);
 - realtime: ``--realtime-seconds`` at 100 Hz, the period's median and p99 deviation from
   10 ms (as the odometry arrives) and the count of steps flown on the failsafe;
 - inference latency of the baseline and of a PPO policy with the thesis network (median, p99
@@ -95,19 +95,18 @@ def round_trip(node: Node, count: int) -> np.ndarray:
 
 
 def lockstep(node: Node) -> tuple[int, float]:
-    status: list[tuple[float, dict]] = []
-    node.create_subscription(conv.DiagnosticStatus, common.STATUS,
-                             lambda m: status.append((time.perf_counter(),
-                                                      conv.status_values(m))), common.DEEP)
+    """Steps and steps/s of one baseline episode, from the sim's own clock of it in the
+    episode's end message: a per-step subscriber here would slow the loop it measures."""
+    ends: list[dict] = []
+    node.create_subscription(conv.DiagnosticStatus, common.EPISODE_END,
+                             lambda m: ends.append(conv.status_values(m)), common.EVENTS)
     twin = start('-m', 'quad_sim.ros.twin', '--scenario', '3d', '--seed', '0')
     try:
-        spin_until(node, lambda: twin.poll() is not None, 600)
+        spin_until(node, lambda: twin.poll() is not None and ends, 600)
     finally:
         stop(twin)
-    stepping = [(t, int(v['step'])) for t, v in status if int(v['step']) > 0]
-    first_t, first_step = min(stepping, key=lambda x: x[1])
-    last_t, last_step = max(stepping, key=lambda x: x[1])
-    return last_step, (last_step - first_step) / (last_t - first_t)
+    steps = int(ends[-1]['step'])
+    return steps, steps / float(ends[-1]['wall_time_s'])
 
 
 def realtime(node: Node, seconds: float) -> tuple[np.ndarray, int]:

@@ -256,7 +256,7 @@ def pose_to_start(msg: PoseStamped) -> tuple[np.ndarray, float]:
 # --- episode status ----------------------------------------------------------------------
 
 STATUS_KEYS = ('episode', 'step', 'progress', 'cross_track_error', 'vertical_track_error',
-               'collision', 'reward', 'end_reason', 'missed_commands')
+               'collision', 'reward', 'end_reason', 'missed_commands', 'wall_time_s')
 
 
 def status_message(values: dict[str, object]) -> DiagnosticStatus:

@@ -125,6 +125,7 @@ class SimNode(Node):
         self.tick = (self.tick // 100 + 2) * 100 if self.episode else 0
         self.running = True
         self.sends = 0  # of the current state
+        self.first_step_wall: float | None = None  # monotonic time of the episode's first step
         self.end_reason = ''
         self.last_reward = 0.0
         self.get_logger().info(f'episode {self.episode} starts at t = {self.tick * self.dt:g} s')
@@ -166,12 +167,16 @@ class SimNode(Node):
             'vertical_track_error': float(tr.vertical_track[0]),
             'collision': bool(self.sim.collided[0]), 'reward': self.last_reward,
             'end_reason': self.end_reason, 'missed_commands': self.missed,
+            'wall_time_s': (0.0 if self.first_step_wall is None
+                            else round(time.monotonic() - self.first_step_wall, 6)),
         })
         self.status_pub.publish(status)
         if ended:
             self.end_pub.publish(status)
 
     def step(self, forces: np.ndarray) -> None:
+        if self.sim.steps[0] == 0:
+            self.first_step_wall = time.monotonic()
         self.sim.integrate(forces[None, :])
         self.tick += 1
         self.sends = 0
