@@ -15,7 +15,8 @@ in NED/FRD, and :mod:`quad_sim.core.frames` is the only place that converts.
   (scale = diameter).
 - ``start_pose``, geometry_msgs/PoseStamped: where the next episode starts.
 - ``episode/status``, diagnostic_msgs/DiagnosticStatus: episode, step, progress, e, h,
-  collision, reward, end reason, failsafe steps.
+  collision, reward, end reason, failsafe steps, wall seconds since the episode's first step
+  (every step; ``episode/end`` carries the last one of each episode).
 
 Parsers raise :class:`MessageError` with what is wrong; nodes log it (throttled) and go on.
 """
