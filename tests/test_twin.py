@@ -98,6 +98,9 @@ def test_bad_parameter_is_a_clear_error_at_start(procs):
     path = procs.node('path_node', 'scenario:=4d')
     assert path.wait(60) == 2
     assert 'unknown scenario' in path.stdout.read()
+    policy = procs.node('policy_node', 'torch_threads:=0')
+    assert policy.wait(60) == 2
+    assert 'torch_threads must be >= 1, got 0' in policy.stdout.read()
 
 
 def test_policy_node_rejects_malformed_messages_and_keeps_answering(procs, watcher):

@@ -20,6 +20,7 @@ policy_node:
     controller: baseline       # or default (the shipped policy) or a policy .zip
     config: ''
     report_every: 1000
+    torch_threads: 1           # a trained policy's; more only stall on a busy machine
 recorder_node:
   ros__parameters:
     output: runs/bag

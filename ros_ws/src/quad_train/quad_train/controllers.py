@@ -63,14 +63,22 @@ class PolicyController:
         normalize_file: the pickled ``VecNormalize`` beside it (default
             ``<model stem>_vecnormalize.pkl`` or ``vecnormalize.pkl`` in the same folder, if
             present).
+        threads: torch's intra-op threads for this process (None: leave torch's default).
 
     ``sim_config`` is the simulator config of its training run where it stopped (``config.yaml``
     of the run folder, at the curriculum stage of its last step), or None: the action space,
     reward and episode limits a policy flies with are part of it.
     """
 
-    def __init__(self, model_file: str | Path, normalize_file: str | Path | None = None):
+    def __init__(self, model_file: str | Path, normalize_file: str | Path | None = None,
+                 threads: int | None = None):
+        import torch
         from stable_baselines3 import PPO
+
+        if threads is not None:
+            if threads < 1:
+                raise ValueError(f'threads must be >= 1, got {threads}')
+            torch.set_num_threads(threads)  # for the whole process, as torch has it
 
         model_file = Path(model_file)
         if not model_file.is_file():
@@ -145,20 +153,22 @@ class PolicyController:
         return (actions[0] if single else actions), None
 
 
-def load_controller(name: str, config: SimConfig | None = None) -> Controller:
+def load_controller(
+    name: str, config: SimConfig | None = None, threads: int | None = None
+) -> Controller:
     """``baseline``, ``default`` (the shipped policy in ``policies/default``) or a path to a
-    policy ``.zip``."""
+    policy ``.zip``; ``threads`` as :class:`PolicyController` takes it."""
     config = config if config is not None else SimConfig()
     if name == 'baseline':
         return BaselineController.for_config(config)
     if name == 'default':
         for folder in policy_dirs():
             if (folder / 'default' / 'model.zip').is_file():
-                return PolicyController(folder / 'default' / 'model.zip')
+                return PolicyController(folder / 'default' / 'model.zip', threads=threads)
         raise FileNotFoundError(
             f'no shipped default policy (default/model.zip) in {[str(d) for d in policy_dirs()]}'
             '; use --controller baseline or a policy path'
         )
     if name.endswith('.zip') or Path(name).exists():
-        return PolicyController(name)
+        return PolicyController(name, threads=threads)
     raise ValueError(f"unknown controller {name!r}: expected 'baseline', 'default' or a .zip")

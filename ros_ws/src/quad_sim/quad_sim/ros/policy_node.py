@@ -29,7 +29,7 @@ from quad_sim.ros import common
 from quad_sim.ros import conversions as conv
 
 
-def load(name: str, config):
+def load(name: str, config, threads: int):
     """The controller called ``name``; trained policies need the quad_train package."""
     if name == 'baseline':
         return BaselineController.for_config(config)
@@ -37,7 +37,7 @@ def load(name: str, config):
         from quad_train.controllers import load_controller
     except ImportError as err:
         raise ValueError(f'controller {name!r} needs the quad_train package: {err}') from err
-    return load_controller(name, config)
+    return load_controller(name, config, threads)
 
 
 class PolicyNode(Node):
@@ -48,7 +48,13 @@ class PolicyNode(Node):
         self.config = common.sim_config(self)
         self.report_every = common.declare(self, 'report_every', 1000,
                                            'log latency statistics every N commands')
-        self.controller = load(name, self.config)
+        # One observation gains nothing from more threads, and on a busy machine they stall
+        # (twin on 2 cores, shipped policy: p99 latency 3.7-8.0 ms with 2, 0.9-1.2 ms with 1).
+        threads = common.declare(self, 'torch_threads', 1,
+                                 "a trained policy's torch threads (>= 1)")
+        if threads < 1:
+            raise ValueError(f'parameter torch_threads must be >= 1, got {threads}')
+        self.controller = load(name, self.config, threads)
         trained = getattr(self.controller, 'sim_config', None)
         if trained is not None and not self.get_parameter('config').value:
             self.config = trained  # a policy flies the action space it was trained with
