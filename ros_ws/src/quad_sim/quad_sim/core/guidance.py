@@ -142,13 +142,13 @@ def lookahead_errors(
 
 
 @numba.njit(cache=True)
-def _track(knots, cubics, length, last, rows, position, velocity, s_hint, previous, deltas,
-           s_out, eps, chi, ups, azimuth, elevation, point, tangent):
+def _track(knots, cubics, length, last, rows, position, velocity, s_hint, seed_point,
+           seed_tangent, deltas, s_out, eps, chi, ups, azimuth, elevation, point, tangent):
     for i in range(position.shape[0]):
         x, y, z = position[i, 0], position[i, 1], position[i, 2]
-        if previous.shape[0]:  # p(s) and p'(s) at the hint, from the last call
-            px, py, pz, tx, ty, tz = previous[i, 0], previous[i, 1], previous[i, 2], \
-                previous[i, 3], previous[i, 4], previous[i, 5]
+        if seed_point.shape[0]:  # p(s) and p'(s) at the hint, from the last call
+            px, py, pz = seed_point[i, 0], seed_point[i, 1], seed_point[i, 2]
+            tx, ty, tz = seed_tangent[i, 0], seed_tangent[i, 1], seed_tangent[i, 2]
         else:
             px, py, pz, tx, ty, tz = point_and_tangent(knots, cubics, length, last, rows[i],
                                                        s_hint[i])
@@ -191,14 +191,14 @@ def track(
     n, k = len(position), len(lookaheads)
     s_hint = np.asarray(s_hint, dtype=float)
     rows = path.rows_of(s_hint)
-    seed = (np.zeros((0, 6)) if previous is None
-            else np.concatenate((previous.path_point, previous.path_tangent), axis=1))
+    none = np.zeros((0, 3))
+    seed = (none, none) if previous is None else (previous.path_point, previous.path_tangent)
     s, eps = np.empty(n), np.empty((n, 3))
     chi_e, ups_e = np.empty((n, k)), np.empty((n, k))
     azimuth, elevation = np.empty(n), np.empty(n)
     point, tangent = np.empty((n, 3)), np.empty((n, 3))
     _track(*path.arrays, rows, position,
-           np.asarray(velocity_ned, dtype=float), s_hint, seed,
+           np.asarray(velocity_ned, dtype=float), s_hint, *seed,
            np.asarray(lookaheads, dtype=float), s, eps, chi_e, ups_e, azimuth, elevation,
            point, tangent)
     return Tracking(
