@@ -85,3 +85,41 @@ def test_baseline_flies_3d_through_the_rate_command_action():
     result = run_episodes(ctl, '3d', episodes=20, seed=0, config=config)
     assert result.metrics['failure_rate'] == 0.0
     assert result.metrics['median_ape_m'] < 1.0
+
+
+def test_velocity_command_zero_is_the_baseline_and_offsets_turn_the_velocity():
+    from quad_sim.core.control import VelocityCommand
+
+    rng = np.random.default_rng(0)
+    nav = rng.uniform(-0.5, 0.5, (8, 17)).astype(np.float32)  # any attitude, speed, errors
+    # ... but a line of sight within ±90° of elevation, as a real one is (the velocity
+    # command clips the elevation it asks for there; the baseline never needs to).
+    nav[:, [10, 12, 14]] = 0.0
+    ctl = BaselineController(P, action='velocity_command')
+    assert np.array_equal(ctl.velocity_forces(np.zeros((8, 4)), nav),
+                          BaselineController(P).forces(nav))
+    assert ctl.predict({'navigation': nav[0]})[0] == pytest.approx(np.zeros(4))
+    # At rest, level, on the path heading north: a full course offset to the right with the
+    # heading turned back by as much asks for 5 m/s east facing north, so the rotors roll the
+    # vehicle right (positive roll moment) and nothing else.
+    at_rest = np.zeros((1, 17))
+    forces = ctl.velocity_forces(np.array([[0.0, 1.0, 0.0, -1.0]]), at_rest)
+    _, roll, pitch, yaw = P.allocation @ forces[0]
+    assert roll > 0 and pitch == pytest.approx(0.0, abs=1e-12)
+    assert yaw == pytest.approx(0.0, abs=1e-12)
+    # Speed -1 at rest on the path: hold position (hover).
+    forces = ctl.velocity_forces(np.array([[-1.0, 0.0, 0.0, 0.0]]), at_rest)
+    assert forces == pytest.approx(np.full((1, 4), P.hover_force))
+    with pytest.raises(ValueError, match='max_speed'):
+        VelocityCommand(max_speed=-1.0)
+
+
+@pytest.mark.expensive
+def test_baseline_flies_3d_through_the_velocity_command_action():
+    from quad_sim.core.config import SimConfig
+
+    config = SimConfig(action='velocity_command')
+    ctl = BaselineController.for_config(config)
+    result = run_episodes(ctl, '3d', episodes=20, seed=0, config=config)
+    assert result.metrics['failure_rate'] == 0.0
+    assert result.metrics['median_ape_m'] < 1.0

@@ -35,9 +35,10 @@ def watcher(domain):
 
 
 def gym_positions(config: SimConfig, scenario: str, seed: int) -> np.ndarray:
+    """Positions at every decision of one baseline episode in the Gymnasium env."""
     env = QuadPathColavEnv(scenario, config)
     obs, _ = env.reset(seed=seed)
-    ctl = BaselineController(config.params)
+    ctl = BaselineController.for_config(config)
     out = [env.sim.x[0, :3].copy()]
     while True:
         obs, _, term, trunc, _ = env.step(ctl.predict(obs)[0])
@@ -46,11 +47,15 @@ def gym_positions(config: SimConfig, scenario: str, seed: int) -> np.ndarray:
             return np.array(out)
 
 
-@pytest.mark.parametrize('scenario, seed', [('3d', 3), ('3d-obstacles', 1)])
+# The third flies collective thrust and body rates, each held for three steps: the policy
+# node must decide on the env's steps and hold in between.
+@pytest.mark.parametrize('scenario, seed, extra', [
+    ('3d', 3, ''), ('3d-obstacles', 1, ''),
+    ('3d', 3, 'action: rate_command\ndecision_interval: 3\n')])
 def test_lockstep_twin_flies_the_same_trajectory_as_the_gym_env(
-        tmp_path, procs, watcher, scenario, seed):
+        tmp_path, procs, watcher, scenario, seed, extra):
     config_file = tmp_path / 'sim.yaml'
-    config_file.write_text('reward: {max_steps: 300}\n')
+    config_file.write_text('reward: {max_steps: 300}\n' + extra)
     states = {}
     watcher.node.create_subscription(
         conv.Odometry, common.ODOM,
@@ -63,8 +68,11 @@ def test_lockstep_twin_flies_the_same_trajectory_as_the_gym_env(
     output = twin.stdout.read()
     assert twin.returncode == 0, output
     twin_positions = np.array([states[k][:3] for k in sorted(states)])
-    expected = gym_positions(SimConfig.from_yaml(config_file), scenario, seed)
-    assert len(twin_positions) == len(expected) == 301
+    config = SimConfig.from_yaml(config_file)
+    expected = gym_positions(config, scenario, seed)
+    assert len(twin_positions) == 301
+    twin_positions = twin_positions[::config.decision_interval]
+    assert len(twin_positions) == len(expected) == 1 + 300 // config.decision_interval
     assert np.max(np.abs(twin_positions - expected)) < 1e-6
 
 

@@ -1,5 +1,7 @@
 """The batched VecEnv follows SB3's contract and equals DummyVecEnv over single envs."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -19,11 +21,14 @@ def random_actions(n, steps, seed=0):
     return rng.uniform(-0.45, 0.05, size=(steps, n, 4)).astype(np.float32)
 
 
-@pytest.mark.parametrize('scenario', ['3d', '3d-obstacles'])
-def test_batched_env_equals_dummy_vec_env_of_single_envs(scenario):
-    n, steps, seed = 4, 200, 3
-    batched = make_vec_env(n, scenario, seed=seed, config=SHORT)
-    dummy = DummyVecEnv([lambda: QuadPathColavEnv(scenario, SHORT) for _ in range(n)])
+@pytest.mark.parametrize('scenario, interval', [('3d', 1), ('3d-obstacles', 1),
+                                                ('3d-obstacles', 7)])
+def test_batched_env_equals_dummy_vec_env_of_single_envs(scenario, interval):
+    # With 7 steps a decision, the 60-step time limit and r_min end episodes mid-decision.
+    config = replace(SHORT, decision_interval=interval)
+    n, steps, seed = 4, 200 // interval, 3
+    batched = make_vec_env(n, scenario, seed=seed, config=config)
+    dummy = DummyVecEnv([lambda: QuadPathColavEnv(scenario, config) for _ in range(n)])
     dummy.seed(seed)
     ob, od = batched.reset(), dummy.reset()
     for key in ob:
@@ -62,6 +67,33 @@ def test_terminal_observation_is_the_row_and_time_limit_flag_is_set():
         # The returned observation is already the first of the next episode.
         assert not np.array_equal(info['terminal_observation']['navigation'],
                                   obs['navigation'][k])
+
+
+def test_a_decision_holds_the_action_and_sums_the_reward_to_the_episode_end():
+    from quad_sim.core.simulator import BatchSimulator
+
+    config = SimConfig(reward=RewardConfig(max_steps=5), decision_interval=3)
+    env = make_vec_env(2, '3d', seed=0, config=config)
+    env.reset()
+    reference = BatchSimulator(2, config)
+    reference.reset([0, 1], [env.sim.scenarios[0], env.sim.scenarios[1]])
+    actions = np.array([[-0.1, 0.2, 0.0, -0.3], [-0.3, -0.1, 0.1, 0.0]], dtype=np.float32)
+    rewards = [reference.step_actions(actions).reward for _ in range(5)]
+    # Steps 1-3: one decision, the state and observation of step 3, the reward of all three.
+    obs, reward, dones, infos = env.step(actions)
+    assert not dones.any()
+    assert reward == pytest.approx(sum(rewards[:3]), rel=1e-6)
+    # Steps 4-5, and the time limit at step 5: the decision stops there.
+    obs, reward, dones, infos = env.step(actions)
+    assert dones.all()
+    assert reward == pytest.approx(sum(rewards[3:]), rel=1e-6)
+    for k, info in enumerate(infos):
+        assert info['end_reason'] == 'time_limit' and info['TimeLimit.truncated'] is True
+        assert np.array_equal(info['terminal_observation']['navigation'],
+                              reference.navigation[k])
+        assert info['progress'] == pytest.approx(reference.tracking.progress[k])
+    with pytest.raises(ValueError, match='decision_interval'):
+        SimConfig(decision_interval=0)
 
 
 def test_seeds_are_seed_plus_index_and_used_once():

@@ -131,17 +131,17 @@ class QuadPathColavEnv(gym.Env):
         action = np.asarray(action)
         if action.shape != (4,):
             raise ValueError(f'action must have shape (4,), got {action.shape}')
-        result = self.sim.step_actions(action[None, :])
+        step = spaces.step_decision(self.sim, action[None, :])
         self._trajectory.append(self.sim.x[0, :3].copy())
-        terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
+        terminated, truncated = bool(step.terminated[0]), bool(step.truncated[0])
         if terminated or truncated:
             self._started = False
         return (
-            spaces.observation(self.sim, 0),
-            float(result.reward[0]),
+            {key: value[0] for key, value in step.observation.items()},
+            float(step.reward[0]),
             terminated,
             truncated,
-            spaces.infos(self.sim, result=result)[0],
+            step.infos[0],
         )
 
     def render(self) -> np.ndarray | None:

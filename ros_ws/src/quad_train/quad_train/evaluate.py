@@ -96,10 +96,12 @@ def run_episodes(
     tty = sys.stderr.isatty()
     lead, tail = ('\r', '') if tty else ('', '\n')
     t = 0
+    interval = config.decision_interval
     for t in range(max_steps):
-        actions, _ = controller.predict(
-            {'navigation': sim.navigation, 'lidar': sim.closeness}, deterministic=True
-        )
+        if t % interval == 0:  # the env's decisions: the action is held in between
+            actions, _ = controller.predict(
+                {'navigation': sim.navigation, 'lidar': sim.closeness}, deterministic=True
+            )
         result = sim.step_actions(actions)
         positions[t + 1] = sim.x[:, :3]
         errors[t] = np.hypot(sim.tracking.cross_track, sim.tracking.vertical_track)

@@ -1,7 +1,9 @@
-"""Spaces and per-vehicle ``info`` shared by the single and the batched environment."""
+"""Spaces, per-vehicle ``info`` and the decision step shared by the single and the batched
+environment."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -62,3 +64,55 @@ def infos(
 
 
 _REASON_LABELS = [None if r == EndReason.NONE else r.label for r in EndReason]
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What one step of the envs (one decision: ``decision_interval`` simulator steps with
+    the action held) produced for N vehicles. A vehicle whose episode ended during it has
+    the observation, info and flags of the step it ended on, and the reward summed to it."""
+
+    observation: dict[str, np.ndarray]
+    reward: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    infos: list[dict[str, Any]]
+
+
+def step_decision(sim: BatchSimulator, actions: np.ndarray) -> Decision:
+    """Hold ``actions`` (N, 4) for ``sim.config.decision_interval`` steps, or until every
+    episode has ended. Reward terms in the infos are summed over the steps, like the reward.
+    A vehicle that ended early keeps flying to the decision's end (the VecEnv resets it
+    then); the single env's one vehicle stops where it ended."""
+    n, interval = sim.num_vehicles, sim.config.decision_interval
+    obs = {'navigation': np.empty_like(sim.navigation), 'lidar': np.empty_like(sim.closeness)}
+    reward, terms = np.zeros(n), None
+    terminated, truncated = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    out: list[dict[str, Any] | None] = [None] * n
+    live = np.ones(n, dtype=bool)
+    for step in range(interval):
+        result = sim.step_actions(actions)
+        if terms is None:
+            reward, terms = result.reward.copy(), dict(result.terms)
+        else:
+            reward += np.where(live, result.reward, 0.0)
+            terms = {k: v + np.where(live, result.terms[k], 0.0) for k, v in terms.items()}
+        done = result.terminated | result.truncated
+        closing = live if step == interval - 1 else live & done
+        rows = np.flatnonzero(closing)
+        if rows.size:
+            if rows.size == n:  # every vehicle at once (always so with one step a decision)
+                obs = observation(sim, slice(None))
+            else:
+                for key, value in observation(sim, rows).items():
+                    obs[key][rows] = value
+            summed = StepResult(reward, terms, result.terminated, result.truncated,
+                                result.reason)
+            for k, info in zip(rows.tolist(), infos(sim, rows, summed)):
+                out[k] = info
+            terminated[rows] = result.terminated[rows]
+            truncated[rows] = result.truncated[rows]
+            live &= ~closing
+        if not live.any():
+            break
+    return Decision(obs, reward, terminated, truncated, out)

@@ -93,6 +93,9 @@ class PolicyConfig:
     """Value head layer sizes."""
     activation: Literal['tanh', 'relu'] = 'tanh'
     """Activation of the heads (SB3's default is tanh)."""
+    log_std_init: float = 0.0
+    """Initial log standard deviation of the Gaussian actions (SB3's default 0: σ = 1, the
+    whole action range)."""
 
 
 @dataclass(frozen=True)
@@ -362,6 +365,7 @@ def build_model(config: TrainConfig, out_dir: Path, resume: Path | None):
         features_extractor_class=EXTRACTORS[config.policy.extractor],
         net_arch=dict(pi=list(config.policy.pi), vf=list(config.policy.vf)),
         activation_fn=activation,
+        log_std_init=config.policy.log_std_init,
     )
     return PPO('MultiInputPolicy', env, policy_kwargs=policy_kwargs, seed=config.seed,
                device='cpu', tensorboard_log=str(out_dir / 'tb'), verbose=0,

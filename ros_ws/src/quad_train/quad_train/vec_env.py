@@ -102,13 +102,12 @@ class QuadVecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError('call step_async() before step_wait()')
-        result = self.sim.step_actions(self._actions)
+        step = spaces.step_decision(self.sim, self._actions)
         self._actions = None
-        obs = spaces.observation(self.sim, slice(None))
-        dones = result.terminated | result.truncated
-        infos = spaces.infos(self.sim, result=result)
+        obs, infos = step.observation, step.infos
+        dones = step.terminated | step.truncated
         # As DummyVecEnv: every info says whether the step was cut by the time limit alone.
-        for info, flag in zip(infos, (result.truncated & ~result.terminated).tolist()):
+        for info, flag in zip(infos, (step.truncated & ~step.terminated).tolist()):
             info['TimeLimit.truncated'] = flag
         ended = np.flatnonzero(dones)
         for k in ended:
@@ -119,7 +118,7 @@ class QuadVecEnv(VecEnv):
                 obs[key][ended] = value
             for k, reset_info in zip(ended, spaces.infos(self.sim, ended)):
                 self.reset_infos[k] = reset_info
-        return obs, result.reward.astype(np.float32), dones, infos
+        return obs, step.reward.astype(np.float32), dones, infos
 
     def close(self) -> None:
         """Nothing to release: the vehicles live in this process."""

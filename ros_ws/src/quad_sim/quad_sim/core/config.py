@@ -18,7 +18,9 @@ from typing import Literal
 import numpy as np
 import yaml
 
+from quad_sim.core.control import ACTIONS
 from quad_sim.core.control import RateCommand
+from quad_sim.core.control import VelocityCommand
 from quad_sim.core.dynamics import Model
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.guidance import LOOKAHEADS_M
@@ -134,13 +136,25 @@ class SimConfig:
     """Reward weights and episode limits."""
     lookaheads: tuple[float, ...] = LOOKAHEADS_M
     """Look-ahead distances Δ of the observation, m."""
-    action: Literal['rotor_forces', 'rate_command'] = 'rotor_forces'
-    """What actions mean: the thesis's four rotor forces, or collective thrust and body
-    rates through the baseline's inner loops (:class:`RateCommand`)."""
+    action: Literal['rotor_forces', 'rate_command', 'velocity_command'] = 'rotor_forces'
+    """What actions mean: the thesis's four rotor forces, collective thrust and body rates
+    through the baseline's inner loops (:class:`RateCommand`), or a velocity relative to the
+    path's line of sight through all of the baseline's loops (:class:`VelocityCommand`)."""
     rate_command: RateCommand = RateCommand()
     """Scaling of ``rate_command`` actions."""
+    velocity_command: VelocityCommand = VelocityCommand()
+    """Scaling of ``velocity_command`` actions."""
+    decision_interval: int = 1
+    """Steps per decision: a controller's action is held for this many steps (the inner loops
+    still run at every step, on the state of that step). One step of the Gymnasium envs is
+    one decision; 1 is the thesis's."""
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.decision_interval, int) and self.decision_interval >= 1):
+            raise ValueError(f'decision_interval must be an integer >= 1, got '
+                             f'{self.decision_interval!r}')
+        if self.action not in ACTIONS:
+            raise ValueError(f'action must be one of {ACTIONS}, got {self.action!r}')
         if self.model not in ('rigid_body', 'thesis'):
             raise ValueError(f"model must be 'rigid_body' or 'thesis', got {self.model!r}")
         if self.reward.lookahead not in self.lookaheads:

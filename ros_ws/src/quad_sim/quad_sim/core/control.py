@@ -1,9 +1,11 @@
 """Actions, inner control loops and the classical baseline controller.
 
-Actions are the thesis's (SPEC §8): four values in [-1, 1], mapped affinely to rotor forces in
-[F_min, F_max]. The inner loops (body-rate control and mixing through the inverse of B) turn a
-collective force and body-rate targets into rotor forces; :class:`BaselineController` puts an
-LOS velocity loop and a geometric attitude loop on top of them.
+Actions are four values in [-1, 1] (:data:`ACTIONS`): the thesis's rotor forces (SPEC §8),
+mapped affinely to [F_min, F_max]; collective thrust and body rates (:class:`RateCommand`); or a
+velocity relative to the path's line of sight (:class:`VelocityCommand`). The inner loops
+(body-rate control and mixing through the inverse of B) turn a collective force and body-rate
+targets into rotor forces; :class:`BaselineController` puts an LOS velocity loop and a geometric
+attitude loop on top of them, and flies velocity commands with the same loops.
 
 The baseline reads only the observation, exactly what a policy sees, so it can fly wherever a
 policy does (the Gymnasium env, the evaluation, the ROS policy node). It recovers the desired
@@ -69,6 +71,37 @@ def rate_action(
     lift = -np.asarray(thrust, dtype=float) / (params.mass * params.gravity) - 1.0
     rates = np.asarray(targets, dtype=float) / np.asarray(command.max_rates)
     return np.clip(np.concatenate((lift[:, None], rates), axis=-1), -1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class VelocityCommand:
+    """A still higher-level action: the velocity to fly, relative to the path's line of sight.
+
+    Action ``a`` in [-1, 1]⁴: speed ``(a[0] + 1) max_speed / 2``; course and elevation those
+    of the line of sight (the baseline's, at its look-ahead) plus ``a[1] max_course_offset``
+    and ``a[2] max_elevation_offset``; heading the course plus ``a[3] max_heading_offset``.
+    The baseline's velocity, attitude and rate loops fly it, so ``a = 0`` is the baseline at
+    ``max_speed / 2`` and a policy learns only where to leave the path and how fast to go.
+    """
+
+    max_speed: float = 10.0
+    """Speed at a[0] = 1, m/s."""
+    max_course_offset: float = 0.5 * np.pi
+    """Course offset at |a[1]| = 1, rad."""
+    max_elevation_offset: float = 0.5 * np.pi
+    """Elevation offset at |a[2]| = 1, rad (the sum is clipped to ±90°)."""
+    max_heading_offset: float = 0.5 * np.pi
+    """Heading offset from the course at |a[3]| = 1, rad."""
+
+    def __post_init__(self) -> None:
+        for name in ('max_speed', 'max_course_offset', 'max_elevation_offset',
+                     'max_heading_offset'):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
+
+
+ACTIONS = ('rotor_forces', 'rate_command', 'velocity_command')
+"""The action spaces, as ``SimConfig.action`` names them."""
 
 
 def _checked(action: np.ndarray) -> np.ndarray:
@@ -144,9 +177,11 @@ class BaselineController:
         params: the vehicle (the same as the simulator's).
         gains: tuning.
         action: the action space to answer in: ``'rotor_forces'`` (the rate loop and mixing
-            run here) or ``'rate_command'`` (collective and rate targets, scaled by
-            ``rate_command``; the simulator's inner loop runs them).
+            run here), ``'rate_command'`` (collective and rate targets, scaled by
+            ``rate_command``; the simulator's inner loop runs them) or ``'velocity_command'``
+            (its cruise speed along the line of sight, scaled by ``velocity_command``).
         rate_command: scaling of ``rate_command`` actions.
+        velocity_command: scaling of ``velocity_command`` actions.
 
     ``predict`` follows SB3's ``BasePolicy.predict``, so the evaluation and the twin can fly
     this controller or a trained policy alike.
@@ -158,13 +193,15 @@ class BaselineController:
         gains: BaselineGains = BaselineGains(),
         action: str = 'rotor_forces',
         rate_command: RateCommand = RateCommand(),
+        velocity_command: VelocityCommand = VelocityCommand(),
     ) -> None:
-        if action not in ('rotor_forces', 'rate_command'):
-            raise ValueError(f"action must be 'rotor_forces' or 'rate_command', got {action!r}")
+        if action not in ACTIONS:
+            raise ValueError(f'action must be one of {ACTIONS}, got {action!r}')
         self.params = params
         self.gains = gains
         self.action = action
         self.rate_command = rate_command
+        self.velocity_command = velocity_command
         tag = f'{gains.lookahead:g}'
         self._chi = NAVIGATION_INDEX[f'chi_e_{tag}']
         self._ups = NAVIGATION_INDEX[f'upsilon_e_{tag}']
@@ -173,21 +210,29 @@ class BaselineController:
     def for_config(cls, config, gains: BaselineGains = BaselineGains()) -> BaselineController:
         """The baseline for a :class:`~quad_sim.core.config.SimConfig`: its vehicle and its
         action space."""
-        return cls(config.params, gains, config.action, config.rate_command)
+        return cls(config.params, gains, config.action, config.rate_command,
+                   config.velocity_command)
 
-    def commands(self, navigation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Collective body z force (N,) (negative lifts) and body-rate targets (N, 3) for
-        navigation observations (N, 17)."""
+    def line_of_sight(
+        self, navigation: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Attitude (N, 3, 3), velocity (N, 3) in NED, and the course and elevation (N,) of the
+        line of sight at the steering look-ahead, recovered from navigation observations
+        (N, 17) as ``χ_d = χ - π χ_e``: exact at any speed, since χ_e is measured from χ."""
         nav = np.asarray(navigation, dtype=float)
-        g, p = self.gains, self.params
         rotation = frames.euler_to_matrix(nav[:, EULER])
         velocity = np.einsum('nij,nj->ni', rotation, nav[:, 0:3])
         course, elevation = course_and_elevation(velocity)
-        chi_d = course - np.pi * nav[:, self._chi]
-        ups_d = elevation - np.pi * nav[:, self._ups]
-        v_des = g.cruise_speed * np.stack(
-            (np.cos(ups_d) * np.cos(chi_d), np.cos(ups_d) * np.sin(chi_d), -np.sin(ups_d)), -1
-        )
+        return (rotation, velocity, course - np.pi * nav[:, self._chi],
+                elevation - np.pi * nav[:, self._ups])
+
+    def fly_velocity(
+        self, rotation: np.ndarray, velocity: np.ndarray, v_des: np.ndarray,
+        heading: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Collective body z force (N,) (negative lifts) and body-rate targets (N, 3) that
+        drive the velocity (N, 3) to ``v_des`` (N, 3) (NED) facing ``heading`` (N,) rad."""
+        g, p = self.gains, self.params
         accel = g.velocity_gain * (v_des - velocity)
         norm = np.linalg.norm(accel, axis=1, keepdims=True)
         accel *= np.minimum(1.0, g.max_accel / np.maximum(norm, 1e-9))
@@ -197,8 +242,8 @@ class BaselineController:
         limit = np.tan(np.radians(g.max_tilt_deg)) * np.abs(force[:, 2:3])
         force[:, :2] *= np.minimum(1.0, limit / np.maximum(horizontal, 1e-9))
         b3 = -force / np.linalg.norm(force, axis=1, keepdims=True)
-        heading = np.stack((np.cos(chi_d), np.sin(chi_d), np.zeros_like(chi_d)), -1)
-        b2 = frames.cross(b3, heading)
+        facing = np.stack((np.cos(heading), np.sin(heading), np.zeros_like(heading)), -1)
+        b2 = frames.cross(b3, facing)
         b2 /= np.linalg.norm(b2, axis=1, keepdims=True)
         desired = np.stack((frames.cross(b2, b3), b2, b3), axis=-1)
         targets = np.clip(attitude_rate_targets(rotation, desired, g.attitude_gain),
@@ -206,9 +251,36 @@ class BaselineController:
         thrust = p.mass * np.einsum('ni,ni->n', force, rotation[:, :, 2])
         return thrust, targets
 
+    def commands(self, navigation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Collective body z force (N,) (negative lifts) and body-rate targets (N, 3) for
+        navigation observations (N, 17): cruise along the line of sight, facing it."""
+        rotation, velocity, chi_d, ups_d = self.line_of_sight(navigation)
+        v_des = self.gains.cruise_speed * _direction(chi_d, ups_d)
+        return self.fly_velocity(rotation, velocity, v_des, chi_d)
+
+    def velocity_forces(self, action: np.ndarray, navigation: np.ndarray) -> np.ndarray:
+        """Rotor forces (N, 4) for ``velocity_command`` actions (N, 4) (scaled by
+        ``self.velocity_command``) at navigation observations (N, 17)."""
+        action = _checked(action)
+        command = self.velocity_command
+        rotation, velocity, chi_los, ups_los = self.line_of_sight(navigation)
+        speed = 0.5 * command.max_speed * (action[:, 0] + 1.0)
+        chi = chi_los + command.max_course_offset * action[:, 1]
+        ups = np.clip(ups_los + command.max_elevation_offset * action[:, 2],
+                      -0.5 * np.pi, 0.5 * np.pi)
+        heading = chi + command.max_heading_offset * action[:, 3]
+        thrust, targets = self.fly_velocity(rotation, velocity,
+                                            speed[:, None] * _direction(chi, ups), heading)
+        return self._rotor_forces(navigation, thrust, targets)
+
     def forces(self, navigation: np.ndarray) -> np.ndarray:
         """Rotor forces (N, 4) for navigation observations (N, 17)."""
-        thrust, targets = self.commands(navigation)
+        return self._rotor_forces(navigation, *self.commands(navigation))
+
+    def _rotor_forces(
+        self, navigation: np.ndarray, thrust: np.ndarray, targets: np.ndarray
+    ) -> np.ndarray:
+        """The rate loop and mixing, at the body rates of the observations."""
         rates = np.asarray(navigation, dtype=float)[:, 3:6]
         return mix(thrust, rate_control(rates, targets, self.gains.rate_gain, self.params),
                    self.params)
@@ -224,7 +296,17 @@ class BaselineController:
         nav = np.atleast_2d(np.asarray(observation['navigation']))
         if self.action == 'rate_command':
             action = rate_action(*self.commands(nav), self.rate_command, self.params)
+        elif self.action == 'velocity_command':
+            action = np.zeros((len(nav), 4))
+            action[:, 0] = min(2.0 * self.gains.cruise_speed
+                               / max(self.velocity_command.max_speed, 1e-9) - 1.0, 1.0)
         else:
             action = forces_to_action(self.forces(nav), self.params)
         single = np.ndim(observation['navigation']) == 1
         return (action[0] if single else action).astype(np.float32), None
+
+
+def _direction(course: np.ndarray, elevation: np.ndarray) -> np.ndarray:
+    """Unit vectors (N, 3), NED, of a course and an elevation (climbing positive)."""
+    return np.stack((np.cos(elevation) * np.cos(course), np.cos(elevation) * np.sin(course),
+                     -np.sin(elevation)), -1)

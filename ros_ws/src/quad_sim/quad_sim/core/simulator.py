@@ -28,6 +28,7 @@ from quad_sim.core import dynamics
 from quad_sim.core import frames
 from quad_sim.core import lidar
 from quad_sim.core.config import SimConfig
+from quad_sim.core.control import BaselineController
 from quad_sim.core.control import action_to_forces
 from quad_sim.core.control import rate_command_to_forces
 from quad_sim.core.guidance import Tracking
@@ -67,11 +68,17 @@ class StepResult:
     """:class:`EndReason` values."""
 
 
-def actions_to_forces(actions: np.ndarray, rates: np.ndarray, config: SimConfig) -> np.ndarray:
-    """Rotor forces (N, 4) of policy actions (N, 4) in [-1, 1], as ``config.action`` says;
-    ``rates`` (N, 3) are the current body rates (used by ``rate_command``)."""
+def actions_to_forces(
+    actions: np.ndarray, x: np.ndarray, navigation: np.ndarray, config: SimConfig
+) -> np.ndarray:
+    """Rotor forces (N, 4) of policy actions (N, 4) in [-1, 1], as ``config.action`` says, at
+    packed states ``x`` (N, 13) (whose body rates ``rate_command`` uses) and their navigation
+    observations (N, 17) (which ``velocity_command`` steers by, as the baseline does)."""
     if config.action == 'rate_command':
-        return rate_command_to_forces(actions, rates, config.rate_command, config.params)
+        return rate_command_to_forces(actions, x[:, dynamics.ANGULAR_VELOCITY],
+                                      config.rate_command, config.params)
+    if config.action == 'velocity_command':
+        return BaselineController.for_config(config).velocity_forces(actions, navigation)
     return action_to_forces(actions, config.params)
 
 
@@ -190,8 +197,7 @@ class BatchSimulator:
 
     def step_actions(self, actions: np.ndarray) -> StepResult:
         """:meth:`step` with policy actions (N, 4) in [-1, 1] (see :func:`actions_to_forces`)."""
-        rates = self.x[:, dynamics.ANGULAR_VELOCITY]
-        return self.step(actions_to_forces(actions, rates, self.config))
+        return self.step(actions_to_forces(actions, self.x, self.navigation, self.config))
 
     def step(self, forces: np.ndarray) -> StepResult:
         """Apply rotor forces (N, 4), N, for one step and evaluate the new state:

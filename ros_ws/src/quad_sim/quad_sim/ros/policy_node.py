@@ -3,10 +3,12 @@
 For every state (``odom``) and the scan with the same stamp it builds exactly the observation
 the Gymnasium env gives (:mod:`quad_sim.core.observation`, the same closest-point tracking:
 the navigation part as soon as the state arrives, while the LIDAR node is still scanning it),
-asks the controller (``baseline``, ``default`` = the shipped policy, or a policy
-``.zip``), and publishes the rotor forces stamped like the state. A stamp it has answered
-before gets the same command again (the sim re-sends states in lockstep); a stamp that does
-not follow the previous one by one step starts a new episode (tracking restarts at s = 0).
+asks the controller (``baseline``, ``default`` = the shipped policy, or a policy ``.zip``)
+on the first step of every decision (``decision_interval`` steps; the action is held in
+between, as in the env), and publishes the rotor forces for that state, stamped like it. A
+stamp it has answered before gets the same command again (the sim re-sends states in
+lockstep); a stamp that does not follow the previous one by one step starts a new episode
+(tracking restarts at s = 0).
 Inference latency is logged every ``report_every`` commands and at shutdown.
 """
 
@@ -19,7 +21,6 @@ import numpy as np
 import rclpy
 from rclpy.node import Node
 
-from quad_sim.core import dynamics
 from quad_sim.core.control import BaselineController
 from quad_sim.core.observation import lidar_grid
 from quad_sim.core.observation import observe_navigation
@@ -58,18 +59,25 @@ class PolicyNode(Node):
         trained = getattr(self.controller, 'sim_config', None)
         if trained is not None and not self.get_parameter('config').value:
             self.config = trained  # a policy flies the action space it was trained with
-        elif trained is not None and trained.action != self.config.action:
-            raise ValueError(
-                f'controller {name} was trained with {trained.action!r} actions but the config '
-                f'says {self.config.action!r}: leave config empty or use its run config.yaml')
+        elif trained is not None:
+            for field in ('action', 'decision_interval'):
+                if getattr(trained, field) != getattr(self.config, field):
+                    raise ValueError(
+                        f'controller {name} was trained with {field} '
+                        f'{getattr(trained, field)!r} but the config says '
+                        f'{getattr(self.config, field)!r}: leave config empty or use its run '
+                        'config.yaml')
         self.dt = self.config.params.step_size
         self.path: QPMI | None = None
-        self.states: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}  # (x, nav)
+        # (x, nav, step of the episode) of each stamp
+        self.states: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, int]] = {}
         self.scans: dict[tuple[int, int], np.ndarray] = {}
         self.last: tuple[tuple[int, int], conv.JointState] | None = None
         self.last_tick: int | None = None  # of the latest state prepared
-        self.prepared: tuple[tuple[int, int], tuple[np.ndarray, np.ndarray]] | None = None
+        self.first_tick = 0  # of the current episode
+        self.prepared: tuple[tuple[int, int], tuple[np.ndarray, np.ndarray, int]] | None = None
         self.tracking = None  # at the previous step, None at the start of an episode
+        self.action: np.ndarray | None = None  # of the current decision
         self.latency_ms: list[float] = []
         self.pub = self.create_publisher(conv.JointState, common.COMMAND, common.STREAM)
         self.create_subscription(conv.Path, common.PATH, self._on_path, common.LATCHED)
@@ -85,7 +93,7 @@ class PolicyNode(Node):
             return
         # A state that came before its episode's path was tracked on the old one: the re-send
         # of that stamp gets a fresh answer.
-        self.prepared = self.last = None
+        self.prepared = self.last = self.action = None
 
     def _on_odom(self, msg: conv.Odometry) -> None:
         try:
@@ -99,19 +107,20 @@ class PolicyNode(Node):
         key = conv.stamp_key(msg.header.stamp)
         self._pair(key, self.states, self.prepare(key, x), msg.header.stamp)
 
-    def prepare(self, key, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The state and its navigation vector; the tracking moves on once per stamp (a
-        re-sent state gets what it got before)."""
+    def prepare(self, key, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """The state, its navigation vector and its step in the episode; the tracking moves
+        on once per stamp (a re-sent state gets what it got before)."""
         if self.prepared is not None and self.prepared[0] == key:
             return self.prepared[1]
         tick = round((key[0] + key[1] * 1e-9) / self.dt)
         if self.last_tick is None or tick != self.last_tick + 1:
             self.tracking = None  # a new episode: tracking restarts at s = 0
+            self.first_tick = tick
         self.last_tick = tick
         self.tracking, nav = observe_navigation(self.path, x[None], self.config.lookaheads,
                                                 self.tracking)
-        self.prepared = (key, (x, nav))
-        return x, nav
+        self.prepared = (key, (x, nav, tick - self.first_tick))
+        return self.prepared[1]
 
     def _on_scan(self, msg: conv.PointCloud2) -> None:
         try:
@@ -129,25 +138,29 @@ class PolicyNode(Node):
         for old in [k for k in store if k < key]:  # unpaired leftovers of earlier steps
             del store[old]
 
-    def answer(self, key, prepared: tuple[np.ndarray, np.ndarray], ranges: np.ndarray,
+    def answer(self, key, prepared: tuple[np.ndarray, np.ndarray, int], ranges: np.ndarray,
                stamp: conv.Time) -> None:
         if self.last is not None and self.last[0] == key:
             self.pub.publish(self.last[1])
             return
-        x, nav = prepared
+        x, nav, step = prepared
+        if step % self.config.decision_interval == 0 or self.action is None:
+            self.action = self.decide(nav, ranges)
+        forces = actions_to_forces(self.action, x[None], nav, self.config)[0]
+        msg = conv.forces_to_command(forces, stamp)
+        self.last = (key, msg)
+        self.pub.publish(msg)
+
+    def decide(self, nav: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+        """The controller's action (1, 4) for one observation, timed."""
         grid = lidar_grid(ranges[None], self.config.lidar.max_range)
         start = time.perf_counter()
         action, _ = self.controller.predict({'navigation': nav, 'lidar': grid},
                                             deterministic=True)
         self.latency_ms.append(1e3 * (time.perf_counter() - start))
-        rates = x[None, dynamics.ANGULAR_VELOCITY]
-        forces = actions_to_forces(np.asarray(action).reshape(1, 4), rates,
-                                   self.config)[0]
-        msg = conv.forces_to_command(forces, stamp)
-        self.last = (key, msg)
-        self.pub.publish(msg)
         if len(self.latency_ms) % self.report_every == 0:
             self.report()
+        return np.asarray(action).reshape(1, 4)
 
     def report(self) -> None:
         if self.latency_ms:
