@@ -113,7 +113,20 @@ def test_free_fall_ends_by_reward_below_min_and_time_limit_truncates():
         _, _, term, trunc, info = env.step(np.ones(4, dtype=np.float32))  # all rotors push down
         if term or trunc:
             break
-    assert term and info['end_reason'] == 'reward_below_min'
+    assert term and info['end_reason'] == 'reward_below_min' and info['reward_floor'] == 0.0
+    # The same fall with a floor penalty: paid once, on the step that ends it.
+    penalised = QuadPathColavEnv('3d', SimConfig(reward=RewardConfig(floor_penalty=-300.0)))
+    penalised.reset(seed=0)
+    plain = QuadPathColavEnv('3d')
+    plain.reset(seed=0)
+    while True:
+        _, r_pen, term, _, info_pen = penalised.step(np.ones(4, dtype=np.float32))
+        _, r_plain, _, _, _ = plain.step(np.ones(4, dtype=np.float32))
+        if term:
+            break
+        assert r_pen == r_plain and info_pen['reward_floor'] == 0.0
+    assert info_pen['end_reason'] == 'reward_below_min' and info_pen['reward_floor'] == -300.0
+    assert r_pen == pytest.approx(r_plain - 300.0)
     endless = QuadPathColavEnv('3d', SimConfig(reward=RewardConfig(min_total=None)))
     endless.reset(seed=0)
     for _ in range(3000):  # ~3 s falling, well below -2000: no r_min now

@@ -62,6 +62,8 @@ class QuadPathColavEnv(gym.Env):
     - ``r_prog = c_prog Δs``: progress, 0 in the thesis config (``reward_progress``);
     - ``r_v = -c_v max(|v| - v_max, 0)²``: speed, 0 in the thesis config (``reward_speed``);
     - a one-off crash penalty on collision, 0 in the thesis config (``reward_crash``).
+    - a one-off penalty when the summed reward falls below r_min, 0 in the thesis config
+      (``reward_floor``).
 
     ## Starting State
     At rest and level at the path start plus a random offset (uniform length in the

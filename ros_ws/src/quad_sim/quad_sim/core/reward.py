@@ -15,7 +15,10 @@ Per step ``r = λ_e r_pf + r_s + (1 - λ) r_ca + r_prog + r_v`` with
   policies/default/MODEL_CARD.md).
 
 and, not in the thesis either (0 by default), a one-off ``crash_penalty`` on the step of a
-collision: with a reward that is negative at every step, ending early is otherwise cheap.
+collision: with a reward that is negative at every step, ending early is otherwise cheap; and a
+one-off ``floor_penalty`` on the step the summed reward falls below r_min (the simulator adds
+it: term ``floor``): without it, a policy that cannot pass an obstacle learns to hover before
+it until r_min ends the episode, at no further cost, instead of crashing into it.
 
 ``λ_e = λ (1 - k_e max_ij c_ij)`` eases the path term near obstacles (``path_easing`` k_e, 0 =
 thesis): an obstacle on the path forces a detour, and a full-strength path term pulls the vehicle
@@ -57,6 +60,9 @@ class RewardConfig:
     """v_max of the speed term, m/s."""
     crash_penalty: float = 0.0
     """Reward added once on the step of a collision (0 = thesis)."""
+    floor_penalty: float = 0.0
+    """Reward added once on the step the summed reward falls below ``min_total`` (0 =
+    thesis)."""
     min_total: float | None = -2000.0
     """r_min: the episode ends when the summed reward falls below it (None: never)."""
     max_steps: int = 10000

@@ -61,7 +61,7 @@ class StepResult:
     reward: np.ndarray
     terms: dict[str, np.ndarray]
     """Unweighted reward terms ``path``, ``smooth``, ``collision``, ``progress``, ``speed``,
-    ``crash``."""
+    ``crash``, ``floor``."""
     terminated: np.ndarray
     truncated: np.ndarray
     reason: np.ndarray
@@ -262,6 +262,12 @@ class BatchSimulator:
         reached = at_end | past_end
         floor = cfg.reward.min_total
         below = self.total_reward < (floor if floor is not None else -np.inf)
+        # The floor penalty goes to episodes that end by r_min alone (first match wins).
+        terms['floor'] = np.where(below & ~self.collided & ~reached, cfg.reward.floor_penalty,
+                                  0.0)
+        if cfg.reward.floor_penalty:
+            reward += terms['floor']
+            self.total_reward += terms['floor']
         terminated = self.collided | reached | below
         truncated = ~terminated & (self.steps >= cfg.reward.max_steps)
         # In order of precedence (np.select costs several times more on one vehicle).
