@@ -75,7 +75,7 @@ def _finite(values: np.ndarray, what: str) -> np.ndarray:
 
 def state_to_odometry(x: np.ndarray, stamp: Time) -> Odometry:
     """Odometry of one packed NED/FRD state ``x`` (13,)."""
-    y = frames.state_ned_frd_to_enu_flu(np.reshape(x, dynamics.STATE_SIZE)).tolist()
+    y = enu_state(x).tolist()
     msg = Odometry()
     msg.header.stamp = stamp
     msg.header.frame_id = WORLD_FRAME
@@ -92,9 +92,22 @@ def odometry_to_state(msg: Odometry) -> np.ndarray:
     """The packed NED/FRD state (13,) of an Odometry; raises MessageError if unusable."""
     pose, twist = msg.pose.pose, msg.twist.twist
     p, q, v, w = pose.position, pose.orientation, twist.linear, twist.angular
-    y = _finite(np.array([p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z, w.x, w.y, w.z]),
-                'odometry')
-    norm = math.sqrt(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z)
+    return state_of_enu(np.array([p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z,
+                                  w.x, w.y, w.z]))
+
+
+def enu_state(x: np.ndarray) -> np.ndarray:
+    """The odometry values (13,) of a packed NED/FRD state: ENU position, the FLU-to-ENU
+    quaternion (w, x, y, z), FLU linear and angular velocity."""
+    return frames.state_ned_frd_to_enu_flu(np.reshape(x, dynamics.STATE_SIZE))
+
+
+def state_of_enu(y: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`enu_state`, for values from a message: raises MessageError on NaN,
+    inf or a quaternion that is not a unit one (within 1e-3; it is renormalised)."""
+    y = _finite(np.asarray(y, dtype=float), 'odometry')
+    q = y[dynamics.QUATERNION]
+    norm = math.sqrt(float(q @ q))
     if abs(norm - 1.0) > 1e-3:
         raise MessageError(f'odometry orientation is not a unit quaternion (norm {norm:.4f})')
     y[dynamics.QUATERNION] /= norm
@@ -113,7 +126,13 @@ def forces_to_command(forces: np.ndarray, stamp: Time) -> JointState:
 
 def command_to_forces(msg: JointState) -> np.ndarray:
     """Rotor forces (4,), N; raises MessageError on a wrong length or NaN/inf."""
-    effort = np.asarray(msg.effort, dtype=float)
+    return forces_of_effort(msg.effort)
+
+
+def forces_of_effort(effort) -> np.ndarray:
+    """Rotor forces (4,) of a command's ``effort``; raises MessageError on a wrong length or
+    NaN/inf."""
+    effort = np.asarray(effort, dtype=float)
     if effort.shape != (4,):
         raise MessageError(f'command must carry 4 rotor forces in effort, got {effort.size}')
     return _finite(effort, 'command')
@@ -128,12 +147,7 @@ def scan_to_cloud(
     """Organised PointCloud2 of ranges (H, W) along world NED directions (H*W, 3) from
     ``origin_ned`` (3,); rays at ``max_range`` are no return (REP 117: +inf, NaN points)."""
     h, w = ranges.shape
-    r = ranges.reshape(-1).astype(np.float32)
-    hits = r < max_range
-    points = frames.ned_to_enu(origin_ned + directions_ned * r[:, None].astype(float))
-    cloud = np.empty((h * w, 4), dtype=np.float32)
-    cloud[:, :3] = np.where(hits[:, None], points, np.nan)
-    cloud[:, 3] = np.where(hits, r, np.inf)
+    cloud, dense = cloud_points(ranges, directions_ned, origin_ned, max_range)
     msg = PointCloud2()
     msg.header.stamp = stamp
     msg.header.frame_id = WORLD_FRAME
@@ -143,26 +157,52 @@ def scan_to_cloud(
     msg.is_bigendian = False
     msg.point_step = 16
     msg.row_step = 16 * w
-    msg.is_dense = bool(hits.all())
+    msg.is_dense = dense
     msg.data = cloud.tobytes()
     return msg
 
 
+def cloud_points(
+    ranges: np.ndarray, directions_ned: np.ndarray, origin_ned: np.ndarray, max_range: float
+) -> tuple[np.ndarray, bool]:
+    """The points (H*W, 4) float32 (x, y, z ENU, range) of a scan cloud, and whether every ray
+    returned (``is_dense``)."""
+    r = ranges.reshape(-1).astype(np.float32)
+    hits = r < max_range
+    points = frames.ned_to_enu(origin_ned + directions_ned * r[:, None].astype(float))
+    cloud = np.empty((r.size, 4), dtype=np.float32)
+    cloud[:, :3] = np.where(hits[:, None], points, np.nan)
+    cloud[:, 3] = np.where(hits, r, np.inf)
+    return cloud, bool(hits.all())
+
+
 def cloud_to_ranges(msg: PointCloud2, shape: tuple[int, int], max_range: float) -> np.ndarray:
     """Ranges (H, W) float32 of a scan cloud, no-return rays at ``max_range``."""
-    names = [f.name for f in msg.fields]
-    if (msg.height, msg.width) != shape:
-        raise MessageError(f'scan must be organised {shape}, got {(msg.height, msg.width)}')
+    return ranges_of_cloud(msg.height, msg.width,
+                           [(f.name, f.offset, f.datatype) for f in msg.fields],
+                           msg.is_bigendian, msg.point_step, msg.row_step, msg.data, shape,
+                           max_range)
+
+
+def ranges_of_cloud(
+    height: int, width: int, fields: list[tuple[str, int, int]], is_bigendian: bool,
+    point_step: int, row_step: int, data, shape: tuple[int, int], max_range: float,
+) -> np.ndarray:
+    """:func:`cloud_to_ranges` of a cloud's layout, its fields as (name, offset, datatype)
+    and its data (bytes-like)."""
+    names = [name for name, _, _ in fields]
+    if (height, width) != shape:
+        raise MessageError(f'scan must be organised {shape}, got {(height, width)}')
     if 'range' not in names:
         raise MessageError(f'scan has no range field (fields {names})')
-    field = msg.fields[names.index('range')]
-    if field.datatype != PointField.FLOAT32 or msg.is_bigendian:
+    _, offset, datatype = fields[names.index('range')]
+    if datatype != PointField.FLOAT32 or is_bigendian:
         raise MessageError('scan range field must be little-endian float32')
-    if msg.point_step < field.offset + 4 or len(msg.data) != msg.point_step * msg.height \
-            * msg.width or msg.row_step != msg.point_step * msg.width:
-        raise MessageError(f'scan data size {len(msg.data)} does not match its layout')
-    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(-1, msg.point_step)
-    r = raw[:, field.offset:field.offset + 4].copy().view('<f4').reshape(shape)
+    if point_step < offset + 4 or len(data) != point_step * height * width \
+            or row_step != point_step * width:
+        raise MessageError(f'scan data size {len(data)} does not match its layout')
+    raw = np.frombuffer(data, dtype=np.uint8).reshape(-1, point_step)
+    r = raw[:, offset:offset + 4].copy().view('<f4').reshape(shape)
     if np.any(np.isnan(r)) or np.any(r < 0):
         raise MessageError('scan ranges must be >= 0 (or +inf for no return)')
     return np.minimum(r, np.float32(max_range))

@@ -14,6 +14,7 @@ from quad_sim.core import frames
 from quad_sim.core import lidar
 from quad_sim.ros import common
 from quad_sim.ros import conversions as conv
+from quad_sim.ros import wire
 
 
 class LidarNode(Node):
@@ -28,7 +29,9 @@ class LidarNode(Node):
         self.pub = self.create_publisher(conv.PointCloud2, common.SCAN, common.STREAM)
         self.create_subscription(conv.MarkerArray, common.OBSTACLES, self._on_obstacles,
                                  common.LATCHED)
-        self.create_subscription(conv.Odometry, common.ODOM, self._on_odom, common.STREAM)
+        self.writer = wire.CloudWriter(self.config.shape)
+        self.create_subscription(conv.Odometry, common.ODOM, self._on_odom, common.STREAM,
+                                 raw=True)
 
     def _on_obstacles(self, msg: conv.MarkerArray) -> None:
         try:
@@ -36,26 +39,27 @@ class LidarNode(Node):
         except conv.MessageError as err:
             self.get_logger().error(f'rejected obstacles: {err}', throttle_duration_sec=1.0)
 
-    def _on_odom(self, msg: conv.Odometry) -> None:
+    def _on_odom(self, data: bytes) -> None:
         if self.spheres is None:
             self.get_logger().warn('no obstacles received yet: not scanning',
                                    throttle_duration_sec=2.0)
             return
         try:
-            x = conv.odometry_to_state(msg)
+            stamp, x = wire.read_odometry(data)
         except conv.MessageError as err:
             self.get_logger().error(f'rejected odometry: {err}', throttle_duration_sec=1.0)
             return
-        self.pub.publish(self.scan(x, msg.header.stamp))
+        self.pub.publish(self.scan(x, stamp))
 
-    def scan(self, x: np.ndarray, stamp: conv.Time) -> conv.PointCloud2:
+    def scan(self, x: np.ndarray, stamp: tuple[int, int]) -> bytes:
+        """The serialised scan cloud of state ``x`` (13,), stamped (sec, nanosec)."""
         centers, radii = self.spheres
         pos = x[None, :3]
         euler = frames.quat_to_euler(x[None, 3:7])
         ranges = lidar.scan(pos, euler[:, 2], euler[:, 1], centers[None], radii[None],
                             self.config)[0]
         dirs = lidar.ray_directions(euler[:, 2], euler[:, 1], self.config)[0]
-        return conv.scan_to_cloud(ranges, dirs, pos[0], self.config.max_range, stamp)
+        return self.writer.cloud(ranges, dirs, pos[0], self.config.max_range, stamp)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -28,6 +28,7 @@ from quad_sim.core.path import QPMI
 from quad_sim.core.simulator import actions_to_forces
 from quad_sim.ros import common
 from quad_sim.ros import conversions as conv
+from quad_sim.ros import wire
 
 
 def load(name: str, config, threads: int):
@@ -72,7 +73,7 @@ class PolicyNode(Node):
         # (x, nav, step of the episode) of each stamp
         self.states: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, int]] = {}
         self.scans: dict[tuple[int, int], np.ndarray] = {}
-        self.last: tuple[tuple[int, int], conv.JointState] | None = None
+        self.last: tuple[tuple[int, int], bytes] | None = None  # the latest command sent
         self.last_tick: int | None = None  # of the latest state prepared
         self.first_tick = 0  # of the current episode
         self.prepared: tuple[tuple[int, int], tuple[np.ndarray, np.ndarray, int]] | None = None
@@ -81,8 +82,10 @@ class PolicyNode(Node):
         self.latency_ms: list[float] = []
         self.pub = self.create_publisher(conv.JointState, common.COMMAND, common.STREAM)
         self.create_subscription(conv.Path, common.PATH, self._on_path, common.LATCHED)
-        self.create_subscription(conv.Odometry, common.ODOM, self._on_odom, common.STREAM)
-        self.create_subscription(conv.PointCloud2, common.SCAN, self._on_scan, common.STREAM)
+        self.create_subscription(conv.Odometry, common.ODOM, self._on_odom, common.STREAM,
+                                 raw=True)
+        self.create_subscription(conv.PointCloud2, common.SCAN, self._on_scan, common.STREAM,
+                                 raw=True)
         self.get_logger().info(f'flying {name}')
 
     def _on_path(self, msg: conv.Path) -> None:
@@ -95,17 +98,16 @@ class PolicyNode(Node):
         # of that stamp gets a fresh answer.
         self.prepared = self.last = self.action = None
 
-    def _on_odom(self, msg: conv.Odometry) -> None:
+    def _on_odom(self, data: bytes) -> None:
         try:
-            x = conv.odometry_to_state(msg)
+            key, x = wire.read_odometry(data)
         except conv.MessageError as err:
             self.get_logger().error(f'rejected odometry: {err}', throttle_duration_sec=1.0)
             return
         if self.path is None:
             self.get_logger().warn('no path received yet: no command', throttle_duration_sec=2.0)
             return
-        key = conv.stamp_key(msg.header.stamp)
-        self._pair(key, self.states, self.prepare(key, x), msg.header.stamp)
+        self._pair(key, self.states, self.prepare(key, x))
 
     def prepare(self, key, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """The state, its navigation vector and its step in the episode; the tracking moves
@@ -122,24 +124,24 @@ class PolicyNode(Node):
         self.prepared = (key, (x, nav, tick - self.first_tick))
         return self.prepared[1]
 
-    def _on_scan(self, msg: conv.PointCloud2) -> None:
+    def _on_scan(self, data: bytes) -> None:
         try:
-            ranges = conv.cloud_to_ranges(msg, self.config.lidar.shape,
-                                          self.config.lidar.max_range)
+            key, ranges = wire.read_cloud_ranges(data, self.config.lidar.shape,
+                                                 self.config.lidar.max_range)
         except conv.MessageError as err:
             self.get_logger().error(f'rejected scan: {err}', throttle_duration_sec=1.0)
             return
-        self._pair(conv.stamp_key(msg.header.stamp), self.scans, ranges, msg.header.stamp)
+        self._pair(key, self.scans, ranges)
 
-    def _pair(self, key, store: dict, value: np.ndarray, stamp: conv.Time) -> None:
+    def _pair(self, key, store: dict, value: np.ndarray) -> None:
         store[key] = value
         if key in self.states and key in self.scans:
-            self.answer(key, self.states.pop(key), self.scans.pop(key), stamp)
+            self.answer(key, self.states.pop(key), self.scans.pop(key))
         for old in [k for k in store if k < key]:  # unpaired leftovers of earlier steps
             del store[old]
 
-    def answer(self, key, prepared: tuple[np.ndarray, np.ndarray, int], ranges: np.ndarray,
-               stamp: conv.Time) -> None:
+    def answer(self, key, prepared: tuple[np.ndarray, np.ndarray, int],
+               ranges: np.ndarray) -> None:
         if self.last is not None and self.last[0] == key:
             self.pub.publish(self.last[1])
             return
@@ -147,7 +149,7 @@ class PolicyNode(Node):
         if step % self.config.decision_interval == 0 or self.action is None:
             self.action = self.decide(nav, ranges)
         forces = actions_to_forces(self.action, x[None], nav, self.config)[0]
-        msg = conv.forces_to_command(forces, stamp)
+        msg = wire.command(forces, key)
         self.last = (key, msg)
         self.pub.publish(msg)
 

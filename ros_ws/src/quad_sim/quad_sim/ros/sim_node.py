@@ -41,6 +41,7 @@ from quad_sim.core.simulator import BatchSimulator
 from quad_sim.core.simulator import EndReason
 from quad_sim.ros import common
 from quad_sim.ros import conversions as conv
+from quad_sim.ros import wire
 
 
 class SimNode(Node):
@@ -83,7 +84,7 @@ class SimNode(Node):
                                  common.LATCHED)
         self.create_subscription(conv.PoseStamped, common.START, self._on_start, common.LATCHED)
         self.create_subscription(conv.JointState, common.COMMAND, self._on_command,
-                                 common.STREAM)
+                                 common.STREAM, raw=True)
         self.create_service(Trigger, common.RESET, self._on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.mode == 'realtime':
@@ -156,7 +157,7 @@ class SimNode(Node):
         stamp = self.stamp
         if self.mode == 'lockstep':
             self.clock_pub.publish(ClockMsg(clock=stamp))
-        self.odom_pub.publish(conv.state_to_odometry(self.sim.x[0], stamp))
+        self.odom_pub.publish(wire.odometry(self.sim.x[0], conv.stamp_key(stamp)))
         self.sends += 1
 
     def publish_status(self, ended: bool = False) -> None:
@@ -194,16 +195,16 @@ class SimNode(Node):
                 f'steps, progress {self.sim.tracking.progress[0]:.3f}')
         self.publish_status(ended=bool(reason))
 
-    def _on_command(self, msg: conv.JointState) -> None:
+    def _on_command(self, data: bytes) -> None:
         try:
-            forces = conv.command_to_forces(msg)
+            stamp, forces = wire.read_command(data)
         except conv.MessageError as err:
             self.get_logger().error(f'rejected command: {err}; keeping the last valid one',
                                     throttle_duration_sec=1.0)
             return
         if self.mode == 'realtime':
             self.command, self.command_wall = forces, time.monotonic()
-        elif self.running and conv.stamp_key(msg.header.stamp) == conv.stamp_key(self.stamp):
+        elif self.running and stamp == conv.stamp_key(self.stamp):
             # The first state goes out twice, a re-send period apart, before the loop runs: a
             # subscriber we already see may not see us yet, and gets that time to match.
             if self.sim.steps[0] == 0 and self.sends < 2:

@@ -1,0 +1,107 @@
+"""The per-step messages as bytes are rclpy's serialisation of the Python messages, both ways.
+
+Bytes are compared through rclpy's deserialisation (and their size): rclpy leaves CDR's padding
+bytes uninitialised, so two serialisations of one message differ there."""
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Header
+from test_conversions import random_state
+
+from quad_sim.core import lidar
+from quad_sim.ros import conversions as conv
+from quad_sim.ros import wire
+
+STAMP = (12, 340_000_000)
+TIME = conv.Time(sec=STAMP[0], nanosec=STAMP[1])
+
+
+def assert_same(data: bytes, msg) -> None:
+    """``data`` is a serialisation of ``msg``."""
+    assert len(data) == len(serialize_message(msg))
+    assert deserialize_message(data, type(msg)) == msg
+
+
+@pytest.mark.parametrize('seed', range(5))
+def test_odometry_bytes_are_rclpy_serialisation_and_read_back(seed):
+    x = random_state(seed)
+    data = wire.odometry(x, STAMP)
+    assert_same(data, conv.state_to_odometry(x, TIME))
+    stamp, back = wire.read_odometry(data)
+    assert stamp == STAMP
+    assert np.array_equal(back, conv.odometry_to_state(deserialize_message(data, conv.Odometry)))
+
+
+def test_odometry_of_another_publisher_reads_whatever_its_frame_names():
+    # Other string lengths move every later field (CDR aligns doubles to 8).
+    for frame, child in (('', ''), ('w', 'odom_frame_of_a_robot'), ('world_enu', 'b')):
+        msg = conv.state_to_odometry(random_state(1), TIME)
+        msg.header.frame_id, msg.child_frame_id = frame, child
+        stamp, x = wire.read_odometry(serialize_message(msg))
+        assert stamp == STAMP and np.array_equal(x, conv.odometry_to_state(msg))
+
+
+def test_command_bytes_are_rclpy_serialisation_and_read_back():
+    forces = np.array([-1.2, -1.3, 0.5, -6.0])
+    data = wire.command(forces, STAMP)
+    assert_same(data, conv.forces_to_command(forces, TIME))
+    assert wire.read_command(data) == (STAMP, pytest.approx(forces))
+    other = conv.JointState(header=Header(stamp=TIME), position=[1.0],
+                            effort=forces.tolist())  # no names, a position
+    assert wire.read_command(serialize_message(other))[1] == pytest.approx(forces)
+
+
+def test_cloud_bytes_are_rclpy_serialisation_and_read_back():
+    cfg = lidar.LidarConfig()
+    rng = np.random.default_rng(0)
+    ranges = rng.uniform(1.0, 30.0, cfg.shape).astype(np.float32)
+    dirs = lidar.ray_directions(np.array([0.3]), np.array([-0.1]), cfg)[0]
+    origin = np.array([1.0, -2.0, -3.0])
+    writer = wire.CloudWriter(cfg.shape)
+    for r in (ranges, np.minimum(ranges, 20.0)):  # with no-return rays, and all dense
+        data = writer.cloud(r, dirs, origin, cfg.max_range, STAMP)
+        msg = conv.scan_to_cloud(r, dirs, origin, cfg.max_range, TIME)
+        assert_same(data, msg)
+        stamp, back = wire.read_cloud_ranges(data, cfg.shape, cfg.max_range)
+        assert stamp == STAMP
+        assert np.array_equal(back, conv.cloud_to_ranges(msg, cfg.shape, cfg.max_range))
+
+
+def test_cloud_of_another_layout_reads_by_its_range_field():
+    cfg = lidar.LidarConfig()
+    h, w = cfg.shape
+    points = np.zeros((h * w, 2), np.float32)
+    points[:, 0] = 7.0  # intensity first, then range
+    points[:, 1] = np.linspace(1.0, 24.0, h * w)
+    msg = conv.PointCloud2(header=Header(stamp=TIME, frame_id='lidar_link'),
+                           height=h, width=w, point_step=8, row_step=8 * w, is_dense=True,
+                           data=points.tobytes())
+    msg.fields = [conv.PointField(name=n, offset=4 * i, datatype=conv.PointField.FLOAT32,
+                                  count=1) for i, n in enumerate(('intensity', 'range'))]
+    _, ranges = wire.read_cloud_ranges(serialize_message(msg), cfg.shape, cfg.max_range)
+    assert np.array_equal(ranges.reshape(-1), points[:, 1])
+
+
+def test_malformed_bytes_are_message_errors():
+    good = wire.odometry(random_state(), STAMP)
+    for data, message in ((good[:100], 'ends early'), (b'\x01' + good[1:], 'little-endian'),
+                          (b'', 'little-endian')):
+        with pytest.raises(conv.MessageError, match=message):
+            wire.read_odometry(data)
+    nan = random_state()
+    nan[0] = np.nan
+    with pytest.raises(conv.MessageError, match='NaN'):
+        wire.read_odometry(wire.odometry(nan, STAMP))
+    with pytest.raises(conv.MessageError, match='4 rotor forces'):
+        wire.read_command(serialize_message(conv.JointState(effort=[1.0, 2.0])))
+    with pytest.raises(conv.MessageError, match='NaN'):
+        wire.read_command(wire.command(np.array([0.0, np.inf, 0.0, 0.0]), STAMP))
+    cfg = lidar.LidarConfig()
+    cloud = wire.CloudWriter(cfg.shape).cloud(np.ones(cfg.shape, np.float32),
+                                              np.zeros((225, 3)), np.zeros(3), 25.0, STAMP)
+    with pytest.raises(conv.MessageError, match='ends early'):
+        wire.read_cloud_ranges(cloud[:-200], cfg.shape, 25.0)
+    with pytest.raises(conv.MessageError, match='organised'):
+        wire.read_cloud_ranges(cloud, (10, 10), 25.0)
