@@ -16,10 +16,10 @@ def draws(name, n=20):
 
 
 def test_all_scenarios_are_registered():
-    assert set(TRAINING + UNSEEN) | {'3d-walls'} == set(BUILTIN)
+    assert set(TRAINING + UNSEEN) | {'3d-walls', '3d-offset'} == set(BUILTIN)
 
 
-@pytest.mark.parametrize('name', TRAINING + UNSEEN + ('3d-walls',))
+@pytest.mark.parametrize('name', TRAINING + UNSEEN + ('3d-walls', '3d-offset'))
 def test_every_scenario_starts_near_the_origin_heading_along_the_path(name):
     for sc in draws(name, 5):
         assert np.linalg.norm(sc.start_position - sc.waypoints[0]) <= 5.0 + 1e-9
@@ -70,6 +70,20 @@ def test_3d_obstacles_places_two_spheres_on_the_middle_third():
         gap = np.linalg.norm(sc.centers[0] - sc.centers[1])
         assert gap > sc.radii.sum()
         assert np.all(np.linalg.norm(sc.centers - sc.waypoints[-1], axis=1) > sc.radii)
+
+
+def test_offset_spheres_lie_off_the_path_by_up_to_1_3_radii():
+    offsets = []
+    for sc in draws('3d-offset', 40):
+        path = QPMI(sc.waypoints)
+        grid = np.arange(0.0, path.length[0], 0.01)
+        points = path.position(grid)
+        for c, r in zip(sc.centers, sc.radii):
+            # The centre is beside a point of the path, square to the path there.
+            offsets.append(np.min(np.linalg.norm(points - c, axis=1)) / r)
+    offsets = np.array(offsets)
+    assert offsets.max() <= 1.3 + 1e-3 and offsets.min() < 0.2 and offsets.max() > 1.0
+    assert (offsets > 1.0).mean() == pytest.approx(0.3 / 1.3, abs=0.12)
 
 
 def test_walls_are_rows_of_touching_spheres_across_the_path():

@@ -102,6 +102,9 @@ class SphereGenerator:
     """Range of the obstacles' crossing points along the path, as fractions of its length."""
     wall: tuple[int, int] = (1, 1)
     """Uniform range of the spheres per obstacle (1 = a single sphere, the thesis)."""
+    offset: tuple[float, float] = (0.0, 0.0)
+    """Uniform range of a single sphere's centre's distance from the path, in radii, in a
+    random direction across it (0 = on the path, the thesis; above 1 the path misses it)."""
     max_tries: int = 1000
     """Rejection-sampling budget for non-overlapping obstacles."""
 
@@ -109,6 +112,7 @@ class SphereGenerator:
         _check_range('random_spheres.radius', self.radius, (0.0, np.inf))
         _check_range('random_spheres.between', self.between, (0.0, 1.0))
         _check_range('random_spheres.wall', self.wall, (1, np.inf))
+        _check_range('random_spheres.offset', self.offset, (0.0, np.inf))
         if self.count < 0:
             raise ValueError(f'random_spheres.count must be >= 0, got {self.count}')
 
@@ -124,7 +128,12 @@ class SphereGenerator:
             s = np.array([rng.uniform(*self.between) * path.length[0]])
             point, tangent, _, _ = path.point_and_direction(s)
             r = rng.uniform(*self.radius)
-            c = self._row(rng, point[0], tangent[0], r) if self.wall[1] > 1 else point
+            if self.wall[1] > 1:
+                c = self._row(rng, point[0], tangent[0], r)
+            elif self.offset[1] > 0:  # (no draws otherwise: on-path layouts stay as they were)
+                c = point + rng.uniform(*self.offset) * r * _across(rng, tangent[0])
+            else:
+                c = point
             clear_end = np.all(np.linalg.norm(c - end, axis=-1) > r)
             apart = np.linalg.norm(c[:, None] - centers[None], axis=-1) > r + radii[None]
             if clear_end and np.all(apart):
@@ -143,16 +152,21 @@ class SphereGenerator:
     ) -> np.ndarray:
         """Centres (n, 3) of a wall of touching spheres across the path at ``point``."""
         n = int(rng.integers(self.wall[0], self.wall[1] + 1))
-        t = tangent / np.linalg.norm(tangent)
-        side = np.cross(t, [0.0, 0.0, 1.0])
-        if np.linalg.norm(side) < 1e-6:  # a vertical path: any horizontal side will do
-            side = np.cross(t, [1.0, 0.0, 0.0])
-        side /= np.linalg.norm(side)
-        angle = rng.uniform(0.0, np.pi)
-        row = np.cos(angle) * side + np.sin(angle) * np.cross(t, side)
+        row = _across(rng, tangent)
         # Slots 2r apart, shifted so that the path crosses the row anywhere along it.
         slots = np.arange(n) - (n - 1) / 2 + rng.uniform(-0.5, 0.5) * (n - 1)
         return point + 2.0 * radius * slots[:, None] * row
+
+
+def _across(rng: np.random.Generator, tangent: np.ndarray) -> np.ndarray:
+    """A unit vector (3,) normal to ``tangent`` at a uniformly random angle about it."""
+    t = tangent / np.linalg.norm(tangent)
+    side = np.cross(t, [0.0, 0.0, 1.0])
+    if np.linalg.norm(side) < 1e-6:  # a vertical path: any horizontal side will do
+        side = np.cross(t, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    angle = rng.uniform(0.0, np.pi)
+    return np.cos(angle) * side + np.sin(angle) * np.cross(t, side)
 
 
 @dataclass(frozen=True)
@@ -285,6 +299,11 @@ def _builtin() -> dict[str, ScenarioSpec]:
         # Not the thesis's: single spheres and walls of up to 7 across 3D paths, for training.
         ScenarioSpec('3d-walls', PathGenerator(),
                      random_spheres=SphereGenerator(radius=(4.0, 8.0), wall=(1, 7))),
+        # Not the thesis's either: the 3d-obstacles spheres moved off the path by up to 1.3
+        # radii, so that some need only a small detour (and some none): a detour can be found
+        # before it is needed in full.
+        ScenarioSpec('3d-offset', PathGenerator(),
+                     random_spheres=SphereGenerator(offset=(0.0, 1.3))),
         ScenarioSpec('sphere', waypoints=helix,
                      sphere_centers=np.array([[0.0, 18.0, -20.0]]), sphere_radii=np.array([12.0])),
         ScenarioSpec('dead-end', waypoints=_straight(), sphere_centers=dead_end[0],
@@ -299,7 +318,8 @@ def _builtin() -> dict[str, ScenarioSpec]:
 
 BUILTIN: dict[str, ScenarioSpec] = _builtin()
 TRAINING: tuple[str, ...] = ('simple-1d', '1d', '2d', '3d', '3d-obstacles')
-"""The thesis's training scenarios (``3d-walls`` is the project's own, not among them)."""
+"""The thesis's training scenarios (``3d-walls`` and ``3d-offset`` are the project's own, not
+among them)."""
 UNSEEN: tuple[str, ...] = ('sphere', 'dead-end', 'vertical', 'horizontal')
 
 
