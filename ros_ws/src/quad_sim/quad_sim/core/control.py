@@ -18,13 +18,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from quad_sim.core import frames
 from quad_sim.core.dynamics import QuadParams
-from quad_sim.core.guidance import course_and_elevation
-from quad_sim.core.observation import EULER
 from quad_sim.core.observation import NAVIGATION_INDEX
+from quad_sim.core.path import azimuth_elevation
 
 
 def action_to_forces(action: np.ndarray, params: QuadParams = QuadParams()) -> np.ndarray:
@@ -138,16 +138,6 @@ def rate_control(
     return inertia * gain * (targets - rates) + frames.cross(rates, rates * inertia)
 
 
-def attitude_rate_targets(
-    rotation: np.ndarray, desired: np.ndarray, gain: float
-) -> np.ndarray:
-    """Body-rate targets (N, 3) towards ``desired`` (N, 3, 3) from ``rotation`` (N, 3, 3), by
-    the geometric error ``e_R = ½ vee(R_dᵀ R - Rᵀ R_d)`` (Lee et al. 2010)."""
-    err = np.einsum('nji,njk->nik', desired, rotation)
-    skew = 0.5 * (err - np.swapaxes(err, 1, 2))
-    return -gain * np.stack((skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]), axis=-1)
-
-
 @dataclass(frozen=True)
 class BaselineGains:
     """Tuning of :class:`BaselineController`."""
@@ -213,65 +203,33 @@ class BaselineController:
         return cls(config.params, gains, config.action, config.rate_command,
                    config.velocity_command)
 
-    def line_of_sight(
-        self, navigation: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Attitude (N, 3, 3), velocity (N, 3) in NED, and the course and elevation (N,) of the
-        line of sight at the steering look-ahead, recovered from navigation observations
-        (N, 17) as ``χ_d = χ - π χ_e``: exact at any speed, since χ_e is measured from χ."""
-        nav = np.asarray(navigation, dtype=float)
-        rotation = frames.euler_to_matrix(nav[:, EULER])
-        velocity = np.einsum('nij,nj->ni', rotation, nav[:, 0:3])
-        course, elevation = course_and_elevation(velocity)
-        return (rotation, velocity, course - np.pi * nav[:, self._chi],
-                elevation - np.pi * nav[:, self._ups])
-
-    def fly_velocity(
-        self, rotation: np.ndarray, velocity: np.ndarray, v_des: np.ndarray,
-        heading: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Collective body z force (N,) (negative lifts) and body-rate targets (N, 3) that
-        drive the velocity (N, 3) to ``v_des`` (N, 3) (NED) facing ``heading`` (N,) rad."""
-        g, p = self.gains, self.params
-        accel = g.velocity_gain * (v_des - velocity)
-        norm = np.linalg.norm(accel, axis=1, keepdims=True)
-        accel *= np.minimum(1.0, g.max_accel / np.maximum(norm, 1e-9))
-        # Specific force the rotors must produce (NED): a - g e_z, tilt-limited.
-        force = accel - np.array([0.0, 0.0, p.gravity])
-        horizontal = np.linalg.norm(force[:, :2], axis=1, keepdims=True)
-        limit = np.tan(np.radians(g.max_tilt_deg)) * np.abs(force[:, 2:3])
-        force[:, :2] *= np.minimum(1.0, limit / np.maximum(horizontal, 1e-9))
-        b3 = -force / np.linalg.norm(force, axis=1, keepdims=True)
-        facing = np.stack((np.cos(heading), np.sin(heading), np.zeros_like(heading)), -1)
-        b2 = frames.cross(b3, facing)
-        b2 /= np.linalg.norm(b2, axis=1, keepdims=True)
-        desired = np.stack((frames.cross(b2, b3), b2, b3), axis=-1)
-        targets = np.clip(attitude_rate_targets(rotation, desired, g.attitude_gain),
-                          -g.max_rate, g.max_rate)
-        thrust = p.mass * np.einsum('ni,ni->n', force, rotation[:, :, 2])
-        return thrust, targets
-
     def commands(self, navigation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Collective body z force (N,) (negative lifts) and body-rate targets (N, 3) for
         navigation observations (N, 17): cruise along the line of sight, facing it."""
-        rotation, velocity, chi_d, ups_d = self.line_of_sight(navigation)
-        v_des = self.gains.cruise_speed * _direction(chi_d, ups_d)
-        return self.fly_velocity(rotation, velocity, v_des, chi_d)
+        nav = np.asarray(navigation, dtype=float)
+        return self._fly(nav, np.full(len(nav), self.gains.cruise_speed), np.zeros((len(nav), 3)))
 
     def velocity_forces(self, action: np.ndarray, navigation: np.ndarray) -> np.ndarray:
         """Rotor forces (N, 4) for ``velocity_command`` actions (N, 4) (scaled by
         ``self.velocity_command``) at navigation observations (N, 17)."""
         action = _checked(action)
-        command = self.velocity_command
-        rotation, velocity, chi_los, ups_los = self.line_of_sight(navigation)
-        speed = 0.5 * command.max_speed * (action[:, 0] + 1.0)
-        chi = chi_los + command.max_course_offset * action[:, 1]
-        ups = np.clip(ups_los + command.max_elevation_offset * action[:, 2],
-                      -0.5 * np.pi, 0.5 * np.pi)
-        heading = chi + command.max_heading_offset * action[:, 3]
-        thrust, targets = self.fly_velocity(rotation, velocity,
-                                            speed[:, None] * _direction(chi, ups), heading)
-        return self._rotor_forces(navigation, thrust, targets)
+        c = self.velocity_command
+        speed = 0.5 * c.max_speed * (action[:, 0] + 1.0)
+        offsets = action[:, 1:] * np.array([c.max_course_offset, c.max_elevation_offset,
+                                            c.max_heading_offset])
+        nav = np.asarray(navigation, dtype=float)
+        return self._rotor_forces(nav, *self._fly(nav, speed, offsets))
+
+    def _fly(self, nav: np.ndarray, speed: np.ndarray,
+             offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Collective force and rate targets that fly ``speed`` (N,) along the line of sight
+        turned by course, elevation and heading ``offsets`` (N, 3) rad."""
+        g, p = self.gains, self.params
+        thrust, targets = np.empty(len(nav)), np.empty((len(nav), 3))
+        _fly_rows(nav, self._chi, self._ups, speed, offsets, g.velocity_gain, g.max_accel,
+                  np.tan(np.radians(g.max_tilt_deg)), g.attitude_gain, g.max_rate, p.mass,
+                  p.gravity, thrust, targets)
+        return thrust, targets
 
     def forces(self, navigation: np.ndarray) -> np.ndarray:
         """Rotor forces (N, 4) for navigation observations (N, 17)."""
@@ -306,7 +264,71 @@ class BaselineController:
         return (action[0] if single else action).astype(np.float32), None
 
 
-def _direction(course: np.ndarray, elevation: np.ndarray) -> np.ndarray:
-    """Unit vectors (N, 3), NED, of a course and an elevation (climbing positive)."""
-    return np.stack((np.cos(elevation) * np.cos(course), np.cos(elevation) * np.sin(course),
-                     -np.sin(elevation)), -1)
+@numba.njit(cache=True)
+def _fly_rows(nav, chi_index, ups_index, speed, offsets, velocity_gain, max_accel, max_tilt_tan,
+              attitude_gain, max_rate, mass, gravity, thrust, targets):
+    """The baseline's loops above the rate loop, one vehicle at a time (a few dozen NumPy
+    calls on (N, 3) arrays cost ~0.3 ms for one vehicle): the line of sight from the
+    observation, ``χ_d = χ - π χ_e`` (exact at any speed, as χ_e is measured from χ), turned
+    by the offsets; the velocity loop, acceleration- and tilt-limited; the geometric attitude
+    error ``e_R = ½ vee(R_dᵀ R - Rᵀ R_d)`` (Lee et al. 2010) of the attitude that gives that
+    force facing the heading. Scalar code: NumPy's matrix products need SciPy in Numba."""
+    rot = np.empty((3, 3))
+    desired = np.empty((3, 3))
+    v = np.empty(3)
+    force = np.empty(3)
+    for n in range(nav.shape[0]):
+        _rotation(nav[n, 6], nav[n, 7], nav[n, 8], rot)
+        for i in range(3):
+            v[i] = rot[i, 0] * nav[n, 0] + rot[i, 1] * nav[n, 1] + rot[i, 2] * nav[n, 2]
+        course, elevation = azimuth_elevation(v[0], v[1], v[2])
+        chi = course - np.pi * nav[n, chi_index] + offsets[n, 0]
+        ups = min(max(elevation - np.pi * nav[n, ups_index] + offsets[n, 1], -0.5 * np.pi),
+                  0.5 * np.pi)
+        heading = chi + offsets[n, 2]
+        wanted = (speed[n] * np.cos(ups) * np.cos(chi), speed[n] * np.cos(ups) * np.sin(chi),
+                  -speed[n] * np.sin(ups))
+        for i in range(3):
+            force[i] = velocity_gain * (wanted[i] - v[i])
+        norm = np.sqrt(force[0] ** 2 + force[1] ** 2 + force[2] ** 2)
+        limit = min(1.0, max_accel / max(norm, 1e-9))
+        # Specific force the rotors must produce (NED): a - g e_z, tilt-limited.
+        force[0] *= limit
+        force[1] *= limit
+        force[2] = force[2] * limit - gravity
+        horizontal = np.hypot(force[0], force[1])
+        scale = min(1.0, max_tilt_tan * abs(force[2]) / max(horizontal, 1e-9))
+        force[0] *= scale
+        force[1] *= scale
+        norm = np.sqrt(force[0] ** 2 + force[1] ** 2 + force[2] ** 2)
+        b3 = (-force[0] / norm, -force[1] / norm, -force[2] / norm)
+        face = (np.cos(heading), np.sin(heading), 0.0)
+        b2 = _cross(b3, face)
+        norm = np.sqrt(b2[0] ** 2 + b2[1] ** 2 + b2[2] ** 2)
+        b2 = (b2[0] / norm, b2[1] / norm, b2[2] / norm)
+        b1 = _cross(b2, b3)
+        for i in range(3):
+            desired[i, 0], desired[i, 1], desired[i, 2] = b1[i], b2[i], b3[i]
+        for i, (j, k) in enumerate(((2, 1), (0, 2), (1, 0))):
+            # (R_dᵀ R)[j, k] - (R_dᵀ R)[k, j]
+            skew = 0.0
+            for m in range(3):
+                skew += desired[m, j] * rot[m, k] - desired[m, k] * rot[m, j]
+            targets[n, i] = min(max(-attitude_gain * 0.5 * skew, -max_rate), max_rate)
+        thrust[n] = mass * (force[0] * rot[0, 2] + force[1] * rot[1, 2] + force[2] * rot[2, 2])
+
+
+@numba.njit(cache=True)
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@numba.njit(cache=True)
+def _rotation(roll, pitch, yaw, out):
+    """``Rz(ψ) Ry(θ) Rx(φ)`` (body to NED) into ``out`` (3, 3)."""
+    cr, sr = np.cos(roll), np.sin(roll)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    out[0, 0], out[0, 1], out[0, 2] = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+    out[1, 0], out[1, 1], out[1, 2] = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+    out[2, 0], out[2, 1], out[2, 2] = -sp, cp * sr, cp * cr
