@@ -59,12 +59,12 @@ def test_cloud_bytes_are_rclpy_serialisation_and_read_back():
     ranges = rng.uniform(1.0, 30.0, cfg.shape).astype(np.float32)
     dirs = lidar.ray_directions(np.array([0.3]), np.array([-0.1]), cfg)[0]
     origin = np.array([1.0, -2.0, -3.0])
-    writer = wire.CloudWriter(cfg.shape)
+    codec = wire.CloudCodec(cfg.shape)
     for r in (ranges, np.minimum(ranges, 20.0)):  # with no-return rays, and all dense
-        data = writer.cloud(r, dirs, origin, cfg.max_range, STAMP)
+        data = codec.cloud(r, dirs, origin, cfg.max_range, STAMP)
         msg = conv.scan_to_cloud(r, dirs, origin, cfg.max_range, TIME)
         assert_same(data, msg)
-        stamp, back = wire.read_cloud_ranges(data, cfg.shape, cfg.max_range)
+        stamp, back = codec.ranges(data, cfg.max_range)
         assert stamp == STAMP
         assert np.array_equal(back, conv.cloud_to_ranges(msg, cfg.shape, cfg.max_range))
 
@@ -80,7 +80,7 @@ def test_cloud_of_another_layout_reads_by_its_range_field():
                            data=points.tobytes())
     msg.fields = [conv.PointField(name=n, offset=4 * i, datatype=conv.PointField.FLOAT32,
                                   count=1) for i, n in enumerate(('intensity', 'range'))]
-    _, ranges = wire.read_cloud_ranges(serialize_message(msg), cfg.shape, cfg.max_range)
+    _, ranges = wire.CloudCodec(cfg.shape).ranges(serialize_message(msg), cfg.max_range)
     assert np.array_equal(ranges.reshape(-1), points[:, 1])
 
 
@@ -99,9 +99,15 @@ def test_malformed_bytes_are_message_errors():
     with pytest.raises(conv.MessageError, match='NaN'):
         wire.read_command(wire.command(np.array([0.0, np.inf, 0.0, 0.0]), STAMP))
     cfg = lidar.LidarConfig()
-    cloud = wire.CloudWriter(cfg.shape).cloud(np.ones(cfg.shape, np.float32),
-                                              np.zeros((225, 3)), np.zeros(3), 25.0, STAMP)
+    codec = wire.CloudCodec(cfg.shape)
+    cloud = codec.cloud(np.ones(cfg.shape, np.float32), np.zeros((225, 3)), np.zeros(3), 25.0,
+                        STAMP)
     with pytest.raises(conv.MessageError, match='ends early'):
-        wire.read_cloud_ranges(cloud[:-200], cfg.shape, 25.0)
+        codec.ranges(cloud[:-200], 25.0)
     with pytest.raises(conv.MessageError, match='organised'):
-        wire.read_cloud_ranges(cloud, (10, 10), 25.0)
+        wire.CloudCodec((10, 10)).ranges(cloud, 25.0)
+    negative = np.frombuffer(cloud, np.uint8).copy()
+    negative[codec.data + 12:codec.data + 16] = np.frombuffer(np.float32(-1.0).tobytes(),
+                                                             np.uint8)
+    with pytest.raises(conv.MessageError, match='>= 0'):
+        codec.ranges(negative.tobytes(), 25.0)

@@ -202,7 +202,13 @@ def ranges_of_cloud(
             or row_step != point_step * width:
         raise MessageError(f'scan data size {len(data)} does not match its layout')
     raw = np.frombuffer(data, dtype=np.uint8).reshape(-1, point_step)
-    r = raw[:, offset:offset + 4].copy().view('<f4').reshape(shape)
+    return checked_ranges(raw[:, offset:offset + 4].copy().view('<f4').reshape(shape),
+                          max_range)
+
+
+def checked_ranges(r: np.ndarray, max_range: float) -> np.ndarray:
+    """A cloud's ranges (H, W) float32, no-return rays (+inf) at ``max_range``; raises
+    MessageError on NaN or a negative range."""
     if np.any(np.isnan(r)) or np.any(r < 0):
         raise MessageError('scan ranges must be >= 0 (or +inf for no return)')
     return np.minimum(r, np.float32(max_range))

@@ -29,7 +29,7 @@ class LidarNode(Node):
         self.pub = self.create_publisher(conv.PointCloud2, common.SCAN, common.STREAM)
         self.create_subscription(conv.MarkerArray, common.OBSTACLES, self._on_obstacles,
                                  common.LATCHED)
-        self.writer = wire.CloudWriter(self.config.shape)
+        self.codec = wire.CloudCodec(self.config.shape)
         self.create_subscription(conv.Odometry, common.ODOM, self._on_odom, common.STREAM,
                                  raw=True)
 
@@ -59,7 +59,7 @@ class LidarNode(Node):
         ranges = lidar.scan(pos, euler[:, 2], euler[:, 1], centers[None], radii[None],
                             self.config)[0]
         dirs = lidar.ray_directions(euler[:, 2], euler[:, 1], self.config)[0]
-        return self.writer.cloud(ranges, dirs, pos[0], self.config.max_range, stamp)
+        return self.codec.cloud(ranges, dirs, pos[0], self.config.max_range, stamp)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -80,6 +80,7 @@ class PolicyNode(Node):
         self.tracking = None  # at the previous step, None at the start of an episode
         self.action: np.ndarray | None = None  # of the current decision
         self.latency_ms: list[float] = []
+        self.codec = wire.CloudCodec(self.config.lidar.shape)
         self.pub = self.create_publisher(conv.JointState, common.COMMAND, common.STREAM)
         self.create_subscription(conv.Path, common.PATH, self._on_path, common.LATCHED)
         self.create_subscription(conv.Odometry, common.ODOM, self._on_odom, common.STREAM,
@@ -126,8 +127,7 @@ class PolicyNode(Node):
 
     def _on_scan(self, data: bytes) -> None:
         try:
-            key, ranges = wire.read_cloud_ranges(data, self.config.lidar.shape,
-                                                 self.config.lidar.max_range)
+            key, ranges = self.codec.ranges(data, self.config.lidar.max_range)
         except conv.MessageError as err:
             self.get_logger().error(f'rejected scan: {err}', throttle_duration_sec=1.0)
             return

@@ -178,19 +178,24 @@ def _read_cloud_layout(r: Reader) -> tuple[int, int, list, bool, int, int]:
     return height, width, fields, bool(r.u8()), r.u32(), r.u32()
 
 
-class CloudWriter:
-    """Serialised scan clouds of one grid shape (the data size fixes the layout)."""
+class CloudCodec:
+    """Serialised scan clouds of one grid shape: written into one template (the data size fixes
+    the layout), read back through it when the layout bytes match the template's (the twin's
+    own clouds), else by walking the stream (any other publisher's)."""
 
     def __init__(self, shape: tuple[int, int]) -> None:
         h, w = shape
+        self.shape = shape
         prototype = conv.scan_to_cloud(np.zeros(shape, np.float32), np.zeros((h * w, 3)),
                                        np.zeros(3), 1.0, conv.to_time(0.0))
         self.template = serialize_message(prototype)
         r = Reader(self.template, 'scan')
         r.stamp()
+        start = r.align(4)
         _read_cloud_layout(r)
         self.size = len(r.octets())
         self.data, self.dense = r.pos - self.size, r.pos  # is_dense follows the data
+        self.layout = self.template[start:self.data]  # height ... the data's length
 
     def cloud(self, ranges: np.ndarray, directions_ned: np.ndarray, origin_ned: np.ndarray,
               max_range: float, stamp: tuple[int, int]) -> bytes:
@@ -202,13 +207,15 @@ class CloudWriter:
         buf[self.dense] = dense
         return bytes(buf)
 
-
-def read_cloud_ranges(
-    data: bytes, shape: tuple[int, int], max_range: float
-) -> tuple[tuple[int, int], np.ndarray]:
-    """Stamp and ranges (H, W) of a serialised scan cloud; MessageError as
-    :func:`conversions.cloud_to_ranges`."""
-    r = Reader(data, 'scan')
-    stamp = r.stamp()
-    layout = _read_cloud_layout(r)
-    return stamp, conv.ranges_of_cloud(*layout, r.octets(), shape, max_range)
+    def ranges(self, data: bytes, max_range: float) -> tuple[tuple[int, int], np.ndarray]:
+        """Stamp and ranges (H, W) of a serialised scan cloud; MessageError as
+        :func:`conversions.cloud_to_ranges`."""
+        r = Reader(data, 'scan')
+        stamp = r.stamp()
+        start = r.align(4)
+        end = start + len(self.layout)
+        if data[start:end] == self.layout and len(data) == end + self.size + 1:
+            points = np.frombuffer(data, '<f4', self.size // 4, end).reshape(-1, 4)
+            return stamp, conv.checked_ranges(points[:, 3].reshape(self.shape), max_range)
+        layout = _read_cloud_layout(r)
+        return stamp, conv.ranges_of_cloud(*layout, r.octets(), self.shape, max_range)
