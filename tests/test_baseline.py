@@ -112,6 +112,13 @@ def test_velocity_command_zero_is_the_baseline_and_offsets_turn_the_velocity():
     assert forces == pytest.approx(np.full((1, 4), P.hover_force))
     with pytest.raises(ValueError, match='max_speed'):
         VelocityCommand(max_speed=-1.0)
+    # A speed band: a[0] spans 4-6 m/s, and the baseline's 5 m/s is a[0] = 0 again.
+    band = VelocityCommand(min_speed=4.0, max_speed=6.0)
+    assert band.speed(np.array([-1.0, 0.0, 1.0])) == pytest.approx([4.0, 5.0, 6.0])
+    ctl = BaselineController(P, action='velocity_command', velocity_command=band)
+    assert ctl.predict({'navigation': nav[0]})[0] == pytest.approx(np.zeros(4))
+    with pytest.raises(ValueError, match='min_speed'):
+        VelocityCommand(min_speed=7.0, max_speed=6.0)
 
 
 @pytest.mark.expensive

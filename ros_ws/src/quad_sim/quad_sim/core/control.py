@@ -77,15 +77,18 @@ def rate_action(
 class VelocityCommand:
     """A still higher-level action: the velocity to fly, relative to the path's line of sight.
 
-    Action ``a`` in [-1, 1]⁴: speed ``(a[0] + 1) max_speed / 2``; course and elevation those
+    Action ``a`` in [-1, 1]⁴: speed from ``min_speed`` at a[0] = -1 to ``max_speed`` at 1;
+    course and elevation those
     of the line of sight (the baseline's, at its look-ahead) plus ``a[1] max_course_offset``
     and ``a[2] max_elevation_offset``; heading the course plus ``a[3] max_heading_offset``.
     The baseline's velocity, attitude and rate loops fly it, so ``a = 0`` is the baseline at
-    ``max_speed / 2`` and a policy learns only where to leave the path and how fast to go.
+    the middle speed and a policy learns only where to leave the path and how fast to go.
     """
 
     max_speed: float = 10.0
     """Speed at a[0] = 1, m/s."""
+    min_speed: float = 0.0
+    """Speed at a[0] = -1, m/s (above 0 a policy cannot stop and wait)."""
     max_course_offset: float = 0.5 * np.pi
     """Course offset at |a[1]| = 1, rad."""
     max_elevation_offset: float = 0.5 * np.pi
@@ -94,10 +97,16 @@ class VelocityCommand:
     """Heading offset from the course at |a[3]| = 1, rad."""
 
     def __post_init__(self) -> None:
-        for name in ('max_speed', 'max_course_offset', 'max_elevation_offset',
+        for name in ('max_speed', 'min_speed', 'max_course_offset', 'max_elevation_offset',
                      'max_heading_offset'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
+        if self.min_speed > self.max_speed:
+            raise ValueError(f'min_speed {self.min_speed} is above max_speed {self.max_speed}')
+
+    def speed(self, a: np.ndarray) -> np.ndarray:
+        """The speed asked for by a[0] values in [-1, 1], m/s."""
+        return self.min_speed + 0.5 * (self.max_speed - self.min_speed) * (a + 1.0)
 
 
 ACTIONS = ('rotor_forces', 'rate_command', 'velocity_command')
@@ -214,7 +223,7 @@ class BaselineController:
         ``self.velocity_command``) at navigation observations (N, 17)."""
         action = _checked(action)
         c = self.velocity_command
-        speed = 0.5 * c.max_speed * (action[:, 0] + 1.0)
+        speed = c.speed(action[:, 0])
         offsets = action[:, 1:] * np.array([c.max_course_offset, c.max_elevation_offset,
                                             c.max_heading_offset])
         nav = np.asarray(navigation, dtype=float)
@@ -256,8 +265,9 @@ class BaselineController:
             action = rate_action(*self.commands(nav), self.rate_command, self.params)
         elif self.action == 'velocity_command':
             action = np.zeros((len(nav), 4))
-            action[:, 0] = min(2.0 * self.gains.cruise_speed
-                               / max(self.velocity_command.max_speed, 1e-9) - 1.0, 1.0)
+            c = self.velocity_command
+            action[:, 0] = np.clip(2.0 * (self.gains.cruise_speed - c.min_speed)
+                                   / max(c.max_speed - c.min_speed, 1e-9) - 1.0, -1.0, 1.0)
         else:
             action = forces_to_action(self.forces(nav), self.params)
         single = np.ndim(observation['navigation']) == 1
