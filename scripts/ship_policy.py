@@ -109,7 +109,10 @@ def main() -> None:
     write_report(results, out / 'evaluation', args.name, config)
     (out / 'evaluation' / 'results.md').write_text(results_table(results, args.name) + '\n')
     metadata = [json.loads((r / 'metadata.json').read_text()) for r in runs]
-    steps = controller.model.num_timesteps
+    steps = controller.model.num_timesteps  # env steps: decisions of decision_interval steps
+    interval = config.decision_interval
+    trained = (f'{steps:,} environment steps' if interval == 1 else
+               f'{steps:,} decisions of {interval} steps ({steps * interval:,} simulator steps)')
     wall = sum(m['wall_time_s'] for m in metadata) + 3600 * args.prior_hours
     history = f'\n  {args.history}' if args.history else ''
     plot_curve(runs, out / 'training_curve.png')
@@ -118,7 +121,7 @@ def main() -> None:
     card = f"""# Policy `{args.name}`
 
 - preset: `{metadata[-1]['preset']}` (config: `config.yaml`), seed {metadata[-1]['seed']}
-- training: {steps:,} environment steps in {wall / 3600:.2f} h wall time
+- training: {trained} in {wall / 3600:.2f} h wall time
   ({', '.join(str(r) for r in runs)}; git {metadata[-1]['git_commit']}){history}
 - hardware: {machine['cpus']} CPU cores ({machine['processor']}), torch {machine['torch']},
   no GPU
