@@ -58,13 +58,15 @@ def curve(runs: list[Path], tag: str) -> tuple[np.ndarray, np.ndarray]:
     return np.array(steps), np.array(values)
 
 
-def plot_curve(runs: list[Path], file: Path) -> None:
+def plot_curve(runs: list[Path], file: Path, shipped: int, unit: str) -> None:
+    """Success rate and path progress over the runs, the shipped checkpoint marked."""
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for tag, label in (('rollout/success_rate', 'success rate'),
                        ('rollout/path_progress', 'path progress')):
         x, y = curve(runs, tag)
         ax.plot(x / 1e6, y, label=label)
-    ax.set_xlabel('environment steps [M]')
+    ax.axvline(shipped / 1e6, color='k', lw=0.8, ls='--', label='shipped')
+    ax.set_xlabel(f'{unit} [M]')
     ax.set_ylim(0, 1)
     ax.grid(alpha=0.3)
     ax.legend()
@@ -115,7 +117,8 @@ def main() -> None:
                f'{steps:,} decisions of {interval} steps ({steps * interval:,} simulator steps)')
     wall = sum(m['wall_time_s'] for m in metadata) + 3600 * args.prior_hours
     history = f'\n  {args.history}' if args.history else ''
-    plot_curve(runs, out / 'training_curve.png')
+    plot_curve(runs, out / 'training_curve.png', steps,
+               'environment steps' if interval == 1 else f'decisions ({interval} steps each)')
     machine = metadata[-1]['machine']
     fly = 'default' if args.name == 'default' else f'policies/{args.name}/model.zip'
     card = f"""# Policy `{args.name}`

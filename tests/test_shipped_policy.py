@@ -17,7 +17,7 @@ def test_shipped_policy_is_small_and_complete():
 def test_shipped_policy_flies_an_episode_of_3d(monkeypatch):
     monkeypatch.chdir(DEFAULT.parents[1])  # 'default' is looked up in ./policies
     controller = load_controller('default')
-    assert controller.sim_config.action == 'rate_command'
+    assert controller.sim_config.action == 'velocity_command'
     result = run_episodes(controller, '3d', episodes=1, seed=0, config=controller.sim_config)
     assert result.end_reasons == ['reached_end']
     assert result.metrics['failure_rate'] == 0.0

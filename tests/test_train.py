@@ -126,7 +126,7 @@ def test_corrupt_policy_file_is_a_clear_error(tmp_path):
 
 
 def test_stages_change_the_reward_and_a_checkpoint_flies_with_its_stages(tmp_path):
-    fast = TrainConfig.load('fast')
+    fast = TrainConfig.load('fast_rate')
     assert [fast.sim_at(k).reward.crash_penalty for k in range(4)] == [-50, -50, -500, -2000]
     assert fast.sim_at(3).reward.progress_coef == 1.0  # the run's own, not overridden
     assert fast.sim_at(2) is fast.sim and fast.ppo_at(2) is fast.ppo  # no changes: the run's
@@ -160,7 +160,7 @@ def test_a_stage_sim_config_round_trips_through_yaml(tmp_path):
     from quad_sim.core.config import SimConfig
     from quad_sim.core.config import to_mapping
 
-    sim = TrainConfig.load('fast').sim_at(3)
+    sim = TrainConfig.load('fast_rate').sim_at(3)
     file = tmp_path / 'sim.yaml'
     file.write_text(yaml.safe_dump(to_mapping(sim)))
     assert SimConfig.from_yaml(file) == sim

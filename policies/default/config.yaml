@@ -1,46 +1,34 @@
-name: fast
+name: fv10g
 seed: 0
 n_envs: 64
 stages:
 - scenarios:
-  - 2d
   - 3d
-  steps: 3000000
-  weights: null
-  reward:
-    crash_penalty: -50.0
-  ppo: null
-- scenarios:
-  - 3d
+  - 3d-offset
   - 3d-obstacles
-  steps: 15000000
+  - 3d-walls
+  steps: 9000000
   weights:
+  - 0.15
+  - 0.35
   - 0.3
-  - 0.7
-  reward:
-    crash_penalty: -50.0
-  ppo: null
-- scenarios:
-  - 3d
-  - 3d-obstacles
-  steps: 30000000
-  weights:
-  - 0.3
-  - 0.7
+  - 0.2
   reward: null
   ppo: null
 - scenarios:
   - 3d
+  - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 30000000
+  steps: 11000000
   weights:
+  - 0.15
+  - 0.35
+  - 0.3
   - 0.2
-  - 0.55
-  - 0.25
-  reward:
-    crash_penalty: -2000.0
-  ppo: null
+  reward: null
+  ppo:
+    learning_rate: 0.0001
 sim:
   params:
     mass: 0.5
@@ -69,7 +57,10 @@ sim:
     closeness_eps: 0.05
     path_easing: 0.0
     progress_coef: 1.0
+    speed_coef: 0.0
+    speed_limit: 10.0
     crash_penalty: -500.0
+    floor_penalty: -500.0
     min_total: -2000.0
     max_steps: 10000
     end_radius: 1.0
@@ -78,13 +69,20 @@ sim:
   - 1.0
   - 3.0
   - 5.0
-  action: rate_command
+  action: velocity_command
   rate_command:
     max_rates:
     - 3.0
     - 3.0
     - 2.0
     rate_gain: 25.0
+  velocity_command:
+    max_speed: 6.0
+    min_speed: 4.0
+    max_course_offset: 1.5707963267948966
+    max_elevation_offset: 1.5707963267948966
+    max_heading_offset: 1.5707963267948966
+  decision_interval: 10
 policy:
   extractor: flat
   pi:
@@ -96,12 +94,13 @@ policy:
   - 128
   - 64
   activation: tanh
+  log_std_init: -1.0
 ppo:
   n_steps: 256
   learning_rate: 0.0003
   batch_size: 1024
   gae_lambda: 0.95
-  gamma: 0.995
+  gamma: 0.97
   n_epochs: 4
   clip_range: 0.2
   ent_coef: 0.0
@@ -109,5 +108,5 @@ ppo:
   max_grad_norm: 0.5
 normalize_obs: true
 normalize_reward: true
-checkpoint_every: 2000000
+checkpoint_every: 500000
 torch_threads: 1

@@ -25,7 +25,10 @@ reward:
   closeness_eps: 0.05
   path_easing: 0.0
   progress_coef: 1.0
-  crash_penalty: -2000.0
+  speed_coef: 0.0
+  speed_limit: 10.0
+  crash_penalty: -500.0
+  floor_penalty: -500.0
   min_total: -2000.0
   max_steps: 10000
   end_radius: 1.0
@@ -34,10 +37,17 @@ lookaheads:
 - 1.0
 - 3.0
 - 5.0
-action: rate_command
+action: velocity_command
 rate_command:
   max_rates:
   - 3.0
   - 3.0
   - 2.0
   rate_gain: 25.0
+velocity_command:
+  max_speed: 6.0
+  min_speed: 4.0
+  max_course_offset: 1.5707963267948966
+  max_elevation_offset: 1.5707963267948966
+  max_heading_offset: 1.5707963267948966
+decision_interval: 10

@@ -1,44 +1,46 @@
-# The project's own recipe for this 2-core machine: collective thrust + body rates through
-# the baseline's inner loop (the thesis's own suggestion, §4.4), a progress reward and a crash
-# penalty, path following first and then obstacles mixed in, large PPO batches and an MLP on
-# the navigation vector plus the flattened closeness grid. The stages are the shipped policy's
-# history, each change measured (policies/default/MODEL_CARD.md):
-#   1-2: a crash penalty of -50 (cheaper than a detour: the policy learnt to crash);
-#   3:   -500 (collisions 0.93-1.00 -> 0.43-0.67);
-#   4:   a crash penalty of -2000, and walls of spheres across the path that must be flown
-#        over, under or round. At 6 m/s a crash comes 3 s after the sphere shows; discounted
-#        over those 300 steps (0.995^300 = 0.22) -500 weighed about what the detour's path
-#        penalty does, and the policy flew straight on. 12 M steps: the shipped policy is the
-#        60 M checkpoint, picked on episodes of another seed. Tried first and dropped (runaways:
-#        the vehicle left the path for good once nothing ended a hopeless episode): no r_min
-#        with the path term eased near obstacles; no r_min with gamma 0.999.
-#   Then tried as a stage 5 of 10 M steps from 60 M, none better than the ±0.1 the collision
-#   rate swings by between checkpoints: a 2 m collision margin in training, the same with a
-#   speed penalty above 8 m/s, path easing 0.8 (keeping r_min), learning rate 1e-4.
+# The project's own recipe for this 2-core machine (policies/default/MODEL_CARD.md has what
+# each choice was measured against):
+# - velocity_command actions: a speed and offsets of course, elevation and heading from the
+#   path's line of sight, flown by the baseline's loops (a = 0 is the baseline), so a policy
+#   follows the path from its first step and learns only where to leave it;
+# - a speed band of 4-6 m/s: with a discounted crash penalty, slowing down to put off a crash
+#   paid, and every run whose speed could drop towards 0 slowed until it timed out or hovered
+#   before the first sphere;
+# - decisions at 10 Hz (decision_interval 10; steps below are decisions, 0.1 s each), gamma
+#   0.97 (a 3.3 s horizon, the time from seeing a sphere to reaching it at 5-6 m/s);
+# - a crash penalty of -500 and the same for falling below r_min (hovering until r_min cost
+#   nothing more than flying on), plus +1 per metre of path;
+# - spheres on the path (3d-obstacles), off it by up to 1.3 radii (3d-offset: some need a small
+#   detour, some none) and walls (3d-walls), mixed from the first step, with plain 3d paths;
+# - an MLP [256, 128, 64] on the navigation vector and the flattened closeness grid, PPO with
+#   64 envs, n_steps 256, batch 1024, initial action sigma 0.37.
 name: fast
 seed: 0
 n_envs: 64
+# - then the learning rate at 1e-4 (from 9 M decisions on: the shipped policy is the 12.5 M
+#   checkpoint, picked over 10.5-13 M on episodes of seed 2000).
 stages:
-  - {scenarios: [2d, 3d], steps: 3000000, reward: {crash_penalty: -50.0}}
-  - {scenarios: [3d, 3d-obstacles], weights: [0.3, 0.7], steps: 15000000,
-     reward: {crash_penalty: -50.0}}
-  - {scenarios: [3d, 3d-obstacles], weights: [0.3, 0.7], steps: 30000000}
-  - {scenarios: [3d, 3d-obstacles, 3d-walls], weights: [0.2, 0.55, 0.25], steps: 12000000,
-     reward: {crash_penalty: -2000.0}}
+  - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
+     steps: 9000000}
+  - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
+     steps: 3500000, ppo: {learning_rate: 0.0001}}
 sim:
-  action: rate_command
-  reward: {progress_coef: 1.0, crash_penalty: -500.0}
-policy: {extractor: flat, pi: [256, 128, 64], vf: [256, 128, 64], activation: tanh}
+  action: velocity_command
+  velocity_command: {min_speed: 4.0, max_speed: 6.0}
+  decision_interval: 10
+  reward: {progress_coef: 1.0, crash_penalty: -500.0, floor_penalty: -500.0}
+policy: {extractor: flat, pi: [256, 128, 64], vf: [256, 128, 64], activation: tanh,
+         log_std_init: -1.0}
 ppo:
   n_steps: 256
   learning_rate: 0.0003
   batch_size: 1024
   gae_lambda: 0.95
-  gamma: 0.995
+  gamma: 0.97
   n_epochs: 4
   clip_range: 0.2
   ent_coef: 0.0
 normalize_obs: true
 normalize_reward: true
-checkpoint_every: 2000000
+checkpoint_every: 500000
 torch_threads: 1
