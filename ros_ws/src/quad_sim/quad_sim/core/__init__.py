@@ -1,5 +1,6 @@
 """The simulation core: NumPy, with its per-vehicle loops (LIDAR rays, path evaluation and
-tracking, the baseline's velocity and attitude loops) compiled by Numba; no ROS, no torch; batched over a leading axis of N vehicles.
+tracking, the baseline's velocity and attitude loops) compiled by Numba; no ROS, no torch;
+batched over a leading axis of N vehicles.
 
 Modules: :mod:`frames` (rotations, NED/ENU), :mod:`dynamics` (rigid body, RK4),
 :mod:`path` (QPMI), :mod:`guidance` (path errors), :mod:`lidar` (rangefinder grid),
