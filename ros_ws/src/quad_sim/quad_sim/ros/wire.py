@@ -88,15 +88,16 @@ class Reader:
 
 # --- odom ---------------------------------------------------------------------------------
 
-def _odometry_offsets(r: Reader) -> tuple[int, int]:
-    """Where the pose and the twist of an Odometry begin."""
-    r.stamp()
+def _odometry_layout(r: Reader) -> tuple[tuple[int, int], int, int]:
+    """The stamp of an Odometry and where its pose and its twist begin (each followed by its
+    36 covariances)."""
+    stamp = r.stamp()
     r.string()  # child_frame_id
     pose = r.align(8)
     r.f64(7 + 36)
     twist = r.align(8)
     r.f64(6 + 36)
-    return pose, twist
+    return stamp, pose, twist
 
 
 # geometry_msgs/Quaternion is (x, y, z, w); the packed state's quaternion is (w, x, y, z).
@@ -104,7 +105,7 @@ _MESSAGE_ORDER = np.r_[0:3, 4, 5, 6, 3, 7:13]
 _STATE_ORDER = np.argsort(_MESSAGE_ORDER)
 _ODOMETRY = serialize_message(conv.state_to_odometry(np.r_[np.zeros(3), 1.0, np.zeros(9)],
                                                      conv.to_time(0.0)))
-_ODOM_POSE, _ODOM_TWIST = _odometry_offsets(Reader(_ODOMETRY, 'odometry'))
+_, _ODOM_POSE, _ODOM_TWIST = _odometry_layout(Reader(_ODOMETRY, 'odometry'))
 
 
 def odometry(x: np.ndarray, stamp: tuple[int, int]) -> bytes:
@@ -119,13 +120,10 @@ def odometry(x: np.ndarray, stamp: tuple[int, int]) -> bytes:
 
 def read_odometry(data: bytes) -> tuple[tuple[int, int], np.ndarray]:
     """Stamp (sec, nanosec) and packed NED/FRD state (13,) of a serialised Odometry."""
-    r = Reader(data, 'odometry')
-    stamp = r.stamp()
-    r.string()
-    pose = r.f64(7)
-    r.f64(36)
-    twist = r.f64(6)
-    return stamp, conv.state_of_enu(np.concatenate((pose, twist))[_STATE_ORDER])
+    stamp, pose, twist = _odometry_layout(Reader(data, 'odometry'))
+    values = np.concatenate((np.frombuffer(data, '<f8', 7, pose),
+                             np.frombuffer(data, '<f8', 6, twist)))
+    return stamp, conv.state_of_enu(values[_STATE_ORDER])
 
 
 # --- cmd/rotor_forces ---------------------------------------------------------------------
@@ -140,12 +138,15 @@ def _to_effort(r: Reader) -> tuple[int, int]:
     return stamp
 
 
+def _effort_offset(r: Reader) -> int:
+    """Where a JointState's efforts begin."""
+    _to_effort(r)
+    r.u32()  # their count
+    return r.align(8)
+
+
 _COMMAND = serialize_message(conv.forces_to_command(np.zeros(4), conv.to_time(0.0)))
-_reader = Reader(_COMMAND, 'command')
-_to_effort(_reader)
-_reader.u32()
-_COMMAND_EFFORT = _reader.align(8)
-del _reader
+_COMMAND_EFFORT = _effort_offset(Reader(_COMMAND, 'command'))
 
 
 def command(forces: np.ndarray, stamp: tuple[int, int]) -> bytes:
