@@ -7,6 +7,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import quad_train  # noqa: F401  (registers the env)
+from quad_sim.core.config import SimConfig
 from quad_sim.core.control import BaselineController
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.scenarios import Scenario
@@ -104,7 +105,6 @@ def test_reaching_the_end_terminates_with_success():
 
 
 def test_free_fall_ends_by_reward_below_min_and_time_limit_truncates():
-    from quad_sim.core.config import SimConfig
     from quad_sim.core.reward import RewardConfig
 
     env = QuadPathColavEnv('3d')
@@ -160,6 +160,21 @@ def test_out_of_range_actions_are_clipped():
     oa = a.step(np.full(4, 5.0, dtype=np.float32))[0]
     ob = b.step(np.full(4, 1.0, dtype=np.float32))[0]
     assert np.array_equal(oa['navigation'], ob['navigation'])
+
+
+def test_observed_action_is_the_held_one_clipped_and_none_after_reset():
+    config = SimConfig(action='velocity_command', decision_interval=5, observe_action=True)
+    env = QuadPathColavEnv('3d', config)
+    assert env.observation_space['action'] == env.action_space
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(obs['action'], np.zeros(4))
+    action = np.array([0.5, -2.0, 0.25, 3.0], dtype=np.float32)
+    obs, *_ = env.step(action)
+    np.testing.assert_array_equal(obs['action'], [0.5, -1.0, 0.25, 1.0])
+    assert env.observation_space.contains(obs)
+    obs, _ = env.reset(seed=1)
+    np.testing.assert_array_equal(obs['action'], np.zeros(4))
+    assert 'action' not in QuadPathColavEnv('3d').reset(seed=0)[0]  # the thesis's has none
 
 
 def test_step_before_reset_and_bad_arguments():

@@ -9,7 +9,10 @@ import pytest
 import torch
 from stable_baselines3 import PPO
 
+from quad_sim.core.config import SimConfig
 from quad_train.controllers import PolicyController
+from quad_train.policies import EXTRACTORS
+from quad_train.spaces import observation_space
 from quad_train.train import PPOConfig
 from quad_train.train import Stage
 from quad_train.train import TrainConfig
@@ -64,6 +67,17 @@ def test_thesis_preset_builds_the_thesis_network(tmp_path):
         expected, _ = model.predict(controller.normalize(obs), deterministic=True)
         np.testing.assert_allclose(controller.predict(obs)[0], expected, atol=1e-6)
     assert torch.backends.mkldnn.enabled  # restored after the call
+
+
+@pytest.mark.parametrize('name', sorted(EXTRACTORS))
+def test_extractors_take_the_held_action_right_after_the_navigation_vector(name):
+    space = observation_space(SimConfig(observe_action=True))
+    extractor = EXTRACTORS[name](space)
+    without = EXTRACTORS[name](observation_space(SimConfig()))
+    assert extractor.features_dim == without.features_dim + 4
+    obs = {k: torch.as_tensor(np.stack([v.sample() for _ in range(3)])) for k, v in space.items()}
+    features = extractor(obs)
+    assert torch.equal(features[:, :21], torch.cat((obs['navigation'], obs['action']), dim=1))
 
 
 def tiny_config():

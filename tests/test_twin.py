@@ -1,15 +1,21 @@
 """The twin over real DDS: lockstep parity with the Gymnasium env, realtime, bad input."""
 
+import dataclasses
 import sys
 
 import numpy as np
 import pytest
+import yaml
+from test_train import tiny_config
 
 from quad_sim.core.config import SimConfig
+from quad_sim.core.config import to_mapping
 from quad_sim.core.control import BaselineController
 from quad_sim.ros import common
 from quad_sim.ros import conversions as conv
+from quad_train.controllers import PolicyController
 from quad_train.env import QuadPathColavEnv
+from quad_train.train import train
 from ros_harness import Processes
 from ros_harness import Watcher
 from ros_harness import new_domain
@@ -34,11 +40,12 @@ def watcher(domain):
     w.close()
 
 
-def gym_positions(config: SimConfig, scenario: str, seed: int) -> np.ndarray:
-    """Positions at every decision of one baseline episode in the Gymnasium env."""
+def gym_positions(config: SimConfig, scenario: str, seed: int, ctl=None) -> np.ndarray:
+    """Positions at every decision of one episode in the Gymnasium env (default: flown by
+    the baseline)."""
     env = QuadPathColavEnv(scenario, config)
     obs, _ = env.reset(seed=seed)
-    ctl = BaselineController.for_config(config)
+    ctl = ctl if ctl is not None else BaselineController.for_config(config)
     out = [env.sim.x[0, :3].copy()]
     while True:
         obs, _, term, trunc, _ = env.step(ctl.predict(obs)[0])
@@ -73,6 +80,35 @@ def test_lockstep_twin_flies_the_same_trajectory_as_the_gym_env(
     assert len(twin_positions) == 301
     twin_positions = twin_positions[::config.decision_interval]
     assert len(twin_positions) == len(expected) == 1 + 300 // config.decision_interval
+    assert np.max(np.abs(twin_positions - expected)) < 1e-6
+
+
+def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, procs, watcher):
+    # An untrained policy's actions depend on every input: a node that showed it another
+    # held action than the env does (or none) would fly elsewhere.
+    tiny = tiny_config()
+    config = dataclasses.replace(tiny, stages=tiny.stages[:1],
+                                 sim=dataclasses.replace(tiny.sim, observe_action=True))
+    model = train(config, tmp_path / 'run', progress=False)
+    policy = PolicyController(model)
+    sim = dataclasses.replace(policy.sim_config, reward=dataclasses.replace(
+        policy.sim_config.reward, max_steps=300))
+    config_file = tmp_path / 'sim.yaml'
+    config_file.write_text(yaml.safe_dump(to_mapping(sim)))
+    states = {}
+    watcher.node.create_subscription(
+        conv.Odometry, common.ODOM,
+        lambda m: states.__setitem__(conv.stamp_key(m.header.stamp), conv.odometry_to_state(m)),
+        common.DEEP)
+    twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', '3d',
+                        '--seed', '2', '--config', str(config_file), '--controller', str(model),
+                        '--observers', '1', '--timeout', '150'])
+    watcher.spin_until(lambda: twin.poll() is not None, 170, 'the twin to finish')
+    output = twin.stdout.read()
+    assert twin.returncode == 0, output
+    twin_positions = np.array([states[k][:3] for k in sorted(states)])[::sim.decision_interval]
+    expected = gym_positions(sim, '3d', 2, policy)
+    assert len(twin_positions) == len(expected) == 31
     assert np.max(np.abs(twin_positions - expected)) < 1e-6
 
 

@@ -21,11 +21,12 @@ def random_actions(n, steps, seed=0):
     return rng.uniform(-0.45, 0.05, size=(steps, n, 4)).astype(np.float32)
 
 
-@pytest.mark.parametrize('scenario, interval', [('3d', 1), ('3d-obstacles', 1),
-                                                ('3d-obstacles', 7)])
-def test_batched_env_equals_dummy_vec_env_of_single_envs(scenario, interval):
+@pytest.mark.parametrize('scenario, interval, observe', [
+    ('3d', 1, False), ('3d-obstacles', 1, False), ('3d-obstacles', 7, False),
+    ('3d-obstacles', 7, True)])
+def test_batched_env_equals_dummy_vec_env_of_single_envs(scenario, interval, observe):
     # With 7 steps a decision, the 60-step time limit and r_min end episodes mid-decision.
-    config = replace(SHORT, decision_interval=interval)
+    config = replace(SHORT, decision_interval=interval, observe_action=observe)
     n, steps, seed = 4, 200 // interval, 3
     batched = make_vec_env(n, scenario, seed=seed, config=config)
     dummy = DummyVecEnv([lambda: QuadPathColavEnv(scenario, config) for _ in range(n)])
@@ -49,7 +50,14 @@ def test_batched_env_equals_dummy_vec_env_of_single_envs(scenario, interval):
                     assert a['terminal_observation'][key] == pytest.approx(
                         b['terminal_observation'][key], abs=1e-6)
         resets += db.sum()
+        if observe:  # the held action, and none in the first observation of a new episode
+            held = np.where(db[:, None], 0.0, actions)
+            np.testing.assert_array_equal(ob['action'], held)
+            for k in np.flatnonzero(db):
+                np.testing.assert_array_equal(ib[k]['terminal_observation']['action'],
+                                              actions[k])
     assert resets >= n  # every vehicle went through at least one auto-reset
+    assert ('action' in ob) == observe
 
 
 def test_terminal_observation_is_the_row_and_time_limit_flag_is_set():

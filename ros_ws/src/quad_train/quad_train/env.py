@@ -52,6 +52,8 @@ class QuadPathColavEnv(gym.Env):
 
     - ``lidar`` ``Box(0, 1, (1, 15, 15), float32)``: closeness 1 - d / 25 m; rows elevation
       -90° to +90°, columns azimuth -168° to +168° relative to the heading (col 7 ahead).
+    - ``action`` ``Box(-1, 1, (4,), float32)``, only with ``config.observe_action``: the
+      action held over the last decision (clipped), zeros after ``reset``.
 
     ## Rewards
     ``r = λ r_pf + r_s + (1 - λ) r_ca + r_prog + r_v`` with λ = 0.6:
@@ -123,7 +125,7 @@ class QuadPathColavEnv(gym.Env):
         self.sim.reset([0], [layout])
         self._trajectory = [self.sim.x[0, :3].copy()]
         self._started = True
-        return spaces.observation(self.sim, 0), spaces.infos(self.sim)[0]
+        return self.sim.observation(0), spaces.infos(self.sim)[0]
 
     def step(
         self, action: np.ndarray

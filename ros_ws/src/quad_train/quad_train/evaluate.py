@@ -99,9 +99,7 @@ def run_episodes(
     interval = config.decision_interval
     for t in range(max_steps):
         if t % interval == 0:  # the env's decisions: the action is held in between
-            actions, _ = controller.predict(
-                {'navigation': sim.navigation, 'lidar': sim.closeness}, deterministic=True
-            )
+            actions, _ = controller.predict(sim.observation(slice(None)), deterministic=True)
         result = sim.step_actions(actions)
         positions[t + 1] = sim.x[:, :3]
         errors[t] = np.hypot(sim.tracking.cross_track, sim.tracking.vertical_track)

@@ -17,24 +17,21 @@ from quad_sim.core.simulator import StepResult
 
 
 def observation_space(config: SimConfig) -> spaces.Dict:
-    """Dict of ``navigation`` (17,) and ``lidar`` (1, 15, 15) closeness, float32."""
+    """Dict of ``navigation`` (17,), ``lidar`` (1, 15, 15) closeness and, with
+    ``config.observe_action``, the held ``action`` (4,), float32."""
     nav_size = 9 + 2 * len(config.lookaheads) + 2
-    return spaces.Dict(
-        {
-            'navigation': spaces.Box(-np.inf, np.inf, (nav_size,), np.float32),
-            'lidar': spaces.Box(0.0, 1.0, (1, *config.lidar.shape), np.float32),
-        }
-    )
+    items = {
+        'navigation': spaces.Box(-np.inf, np.inf, (nav_size,), np.float32),
+        'lidar': spaces.Box(0.0, 1.0, (1, *config.lidar.shape), np.float32),
+    }
+    if config.observe_action:
+        items['action'] = action_space()
+    return spaces.Dict(items)
 
 
 def action_space() -> spaces.Box:
     """Four rotor forces scaled to [-1, 1]."""
     return spaces.Box(-1.0, 1.0, (4,), np.float32)
-
-
-def observation(sim: BatchSimulator, row: int | slice) -> dict[str, np.ndarray]:
-    """Copies of the observation of ``row`` (one vehicle) or a slice of vehicles."""
-    return {'navigation': sim.navigation[row].copy(), 'lidar': sim.closeness[row].copy()}
 
 
 def infos(
@@ -85,7 +82,8 @@ def step_decision(sim: BatchSimulator, actions: np.ndarray) -> Decision:
     A vehicle that ended early keeps flying to the decision's end (the VecEnv resets it
     then); the single env's one vehicle stops where it ended."""
     n, interval = sim.num_vehicles, sim.config.decision_interval
-    obs = {'navigation': np.empty_like(sim.navigation), 'lidar': np.empty_like(sim.closeness)}
+    obs = {key: np.empty((n, *value.shape[1:]), value.dtype)
+           for key, value in sim.observation(slice(0, 0)).items()}
     reward, terms = np.zeros(n), None
     terminated, truncated = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
     out: list[dict[str, Any] | None] = [None] * n
@@ -102,9 +100,9 @@ def step_decision(sim: BatchSimulator, actions: np.ndarray) -> Decision:
         rows = np.flatnonzero(closing)
         if rows.size:
             if rows.size == n:  # every vehicle at once (always so with one step a decision)
-                obs = observation(sim, slice(None))
+                obs = sim.observation(slice(None))
             else:
-                for key, value in observation(sim, rows).items():
+                for key, value in sim.observation(rows).items():
                     obs[key][rows] = value
             summed = StepResult(reward, terms, result.terminated, result.truncated,
                                 result.reason)

@@ -91,7 +91,7 @@ class QuadVecEnv(VecEnv):
         self.reset_infos = spaces.infos(self.sim)
         self._reset_seeds()
         self._reset_options()
-        return spaces.observation(self.sim, slice(None))
+        return self.sim.observation(slice(None))
 
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions)
@@ -114,7 +114,7 @@ class QuadVecEnv(VecEnv):
             infos[k]['terminal_observation'] = {key: obs[key][k].copy() for key in obs}
         if ended.size:
             self.sim.reset(ended, self._draw(ended))
-            for key, value in spaces.observation(self.sim, ended).items():
+            for key, value in self.sim.observation(ended).items():
                 obs[key][ended] = value
             for k, reset_info in zip(ended, spaces.infos(self.sim, ended)):
                 self.reset_infos[k] = reset_info

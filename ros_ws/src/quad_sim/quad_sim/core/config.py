@@ -148,6 +148,10 @@ class SimConfig:
     """Steps per decision: a controller's action is held for this many steps (the inner loops
     still run at every step, on the state of that step). One step of the Gymnasium envs is
     one decision; 1 is the thesis's."""
+    observe_action: bool = False
+    """Whether the observation carries the action held over the last decision (key
+    ``action``, zeros at an episode's start; not in the thesis): with it a policy can keep
+    to the side of an obstacle it has chosen instead of deciding afresh every decision."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.decision_interval, int) and self.decision_interval >= 1):

@@ -15,6 +15,9 @@ idx   name                       meaning                                unit
 
 ``lidar`` (N, 1, 15, 15), float32: the closeness grid (rows elevation -90° to 90°, columns
 azimuth -168° to 168° relative to the heading), 0 = nothing within range, 1 = touching.
+
+``action`` (N, 4), float32, only with ``SimConfig.observe_action``: the action (in [-1, 1])
+held over the last decision, zeros at the start of an episode.
 """
 
 from __future__ import annotations
@@ -102,3 +105,14 @@ def observe(
     twin."""
     tracking, nav = observe_navigation(path, x, lookaheads, previous, euler)
     return tracking, nav, lidar_grid(ranges, max_range)
+
+
+def observation_dict(
+    navigation: np.ndarray, closeness: np.ndarray, action: np.ndarray, observe_action: bool
+) -> dict[str, np.ndarray]:
+    """The observation a controller is asked with: ``navigation`` and ``lidar``, and the held
+    ``action`` where the config observes it (``SimConfig.observe_action``)."""
+    obs = {'navigation': navigation, 'lidar': closeness}
+    if observe_action:
+        obs['action'] = action
+    return obs

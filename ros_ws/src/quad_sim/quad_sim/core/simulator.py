@@ -32,6 +32,7 @@ from quad_sim.core.control import BaselineController
 from quad_sim.core.control import action_to_forces
 from quad_sim.core.control import rate_command_to_forces
 from quad_sim.core.guidance import Tracking
+from quad_sim.core.observation import observation_dict
 from quad_sim.core.observation import observe
 from quad_sim.core.path import QPMI
 from quad_sim.core.reward import RewardConfig
@@ -98,6 +99,9 @@ class BatchSimulator:
         navigation (ndarray (N, 17) float32), closeness (ndarray (N, 1, 15, 15) float32): the
             observation of the current state.
         collided (ndarray (N,) bool): the current state is in collision.
+        action (ndarray (N, 4) float32): the action of the latest :meth:`step_actions`,
+            clipped to [-1, 1]; zeros after :meth:`reset` (observed with
+            ``config.observe_action``).
     """
 
     def __init__(self, num_vehicles: int, config: SimConfig = SimConfig()) -> None:
@@ -119,6 +123,7 @@ class BatchSimulator:
         nav_size = 9 + 2 * len(config.lookaheads) + 2
         self.navigation = np.zeros((n, nav_size), dtype=np.float32)
         self.closeness = np.zeros((n, 1, *config.lidar.shape), dtype=np.float32)
+        self.action = np.zeros((n, 4), dtype=np.float32)
         self.ranges = np.full((n, *config.lidar.shape), config.lidar.max_range, np.float32)
         self.path_end = np.zeros((n, 3))
         k = len(config.lookaheads)
@@ -167,6 +172,7 @@ class BatchSimulator:
         self.x[rows] = dynamics.QuadState.at_rest(starts, euler).x
         self.steps[rows] = 0
         self.total_reward[rows] = 0.0
+        self.action[rows] = 0.0
         self._sense(rows)
 
     def _sense(self, rows: np.ndarray | slice) -> None:
@@ -195,9 +201,17 @@ class BatchSimulator:
         limit = radii + self.config.reward.safety_radius
         self.collided[rows] = np.any((gap_sq <= limit * limit) & (radii > 0), axis=1)
 
+    def observation(self, rows: int | np.ndarray | slice) -> dict[str, np.ndarray]:
+        """Copies of the observation of ``rows`` as a controller is asked with it
+        (:func:`observation_dict`)."""
+        return observation_dict(self.navigation[rows].copy(), self.closeness[rows].copy(),
+                                self.action[rows].copy(), self.config.observe_action)
+
     def step_actions(self, actions: np.ndarray) -> StepResult:
         """:meth:`step` with policy actions (N, 4) in [-1, 1] (see :func:`actions_to_forces`)."""
-        return self.step(actions_to_forces(actions, self.x, self.navigation, self.config))
+        result = self.step(actions_to_forces(actions, self.x, self.navigation, self.config))
+        self.action[:] = np.clip(actions, -1.0, 1.0)
+        return result
 
     def step(self, forces: np.ndarray) -> StepResult:
         """Apply rotor forces (N, 4), N, for one step and evaluate the new state:

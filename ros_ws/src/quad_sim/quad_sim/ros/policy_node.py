@@ -23,12 +23,15 @@ from rclpy.node import Node
 
 from quad_sim.core.control import BaselineController
 from quad_sim.core.observation import lidar_grid
+from quad_sim.core.observation import observation_dict
 from quad_sim.core.observation import observe_navigation
 from quad_sim.core.path import QPMI
 from quad_sim.core.simulator import actions_to_forces
 from quad_sim.ros import common
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import wire
+
+_NO_ACTION = np.zeros((1, 4), dtype=np.float32)  # what the env observes at an episode's start
 
 
 def load(name: str, config, threads: int):
@@ -61,7 +64,7 @@ class PolicyNode(Node):
         if trained is not None and not self.get_parameter('config').value:
             self.config = trained  # a policy flies the action space it was trained with
         elif trained is not None:
-            for field in ('action', 'decision_interval'):
+            for field in ('action', 'decision_interval', 'observe_action'):
                 if getattr(trained, field) != getattr(self.config, field):
                     raise ValueError(
                         f'controller {name} was trained with {field} '
@@ -147,18 +150,21 @@ class PolicyNode(Node):
             return
         x, nav, step = prepared
         if step % self.config.decision_interval == 0 or self.action is None:
-            self.action = self.decide(nav, ranges)
+            held = _NO_ACTION if self.action is None or step == 0 else np.clip(
+                self.action, -1.0, 1.0).astype(np.float32)  # as the simulator keeps it
+            self.action = self.decide(nav, ranges, held)
         forces = actions_to_forces(self.action, x[None], nav, self.config)[0]
         msg = wire.command(forces, key)
         self.last = (key, msg)
         self.pub.publish(msg)
 
-    def decide(self, nav: np.ndarray, ranges: np.ndarray) -> np.ndarray:
-        """The controller's action (1, 4) for one observation, timed."""
+    def decide(self, nav: np.ndarray, ranges: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """The controller's action (1, 4) for one observation (``held``: the action (1, 4)
+        of the last decision), timed."""
         grid = lidar_grid(ranges[None], self.config.lidar.max_range)
+        obs = observation_dict(nav, grid, held, self.config.observe_action)
         start = time.perf_counter()
-        action, _ = self.controller.predict({'navigation': nav, 'lidar': grid},
-                                            deterministic=True)
+        action, _ = self.controller.predict(obs, deterministic=True)
         self.latency_ms.append(1e3 * (time.perf_counter() - start))
         if len(self.latency_ms) % self.report_every == 0:
             self.report()
