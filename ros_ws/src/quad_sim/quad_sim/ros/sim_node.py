@@ -155,12 +155,16 @@ class SimNode(Node):
 
     def publish_odometry(self) -> None:
         stamp = self.stamp
-        if self.mode == 'lockstep':
+        # /clock and the status only where someone listens (the recorder, a monitor): built
+        # and sent each step for nobody, they cost the lockstep loop ~15 % of the sim's time.
+        if self.mode == 'lockstep' and self.clock_pub.get_subscription_count():
             self.clock_pub.publish(ClockMsg(clock=stamp))
         self.odom_pub.publish(wire.odometry(self.sim.x[0], conv.stamp_key(stamp)))
         self.sends += 1
 
     def publish_status(self, ended: bool = False) -> None:
+        if not ended and not self.status_pub.get_subscription_count():
+            return
         tr = self.sim.tracking
         status = conv.status_message({
             'episode': self.episode, 'step': int(self.sim.steps[0]),
