@@ -5,10 +5,11 @@ the Gymnasium env gives (:mod:`quad_sim.core.observation`, the same closest-poin
 the navigation part as soon as the state arrives, while the LIDAR node is still scanning it),
 asks the controller (``baseline``, ``default`` = the shipped policy, or a policy ``.zip``)
 on the first step of every decision (``decision_interval`` steps; the action is held in
-between, as in the env), and publishes the rotor forces for that state, stamped like it. A
-stamp it has answered before gets the same command again (the sim re-sends states in
-lockstep); a stamp that does not follow the previous one by one step starts a new episode
-(tracking restarts at s = 0).
+between, as in the env; a config with ``observe_action`` shows the controller the previous
+decision's action, zeros on an episode's first, as the env does), and publishes the rotor
+forces for that state, stamped like it. A stamp it has answered before gets the same command
+again (the sim re-sends states in lockstep); a stamp that does not follow the previous one by
+one step starts a new episode (tracking restarts at s = 0).
 Inference latency is logged every ``report_every`` commands and at shutdown.
 """
 
