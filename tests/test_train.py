@@ -107,14 +107,19 @@ def test_tiny_run_saves_resumes_and_loads(tmp_path):
     assert json.loads((tmp_path / 'resumed' / 'metadata.json').read_text())['steps'] == 512
     controller = PolicyController(again)
     assert controller.obs_rms is not None
+    assert controller.sim_config.observe_action  # as the fast preset has it
     obs = {'navigation': np.zeros((3, 17), np.float32),
            'lidar': np.zeros((3, 1, 15, 15), np.float32)}
+    with pytest.raises(ValueError, match=r"observation lacks \['action'\]"):
+        controller.predict(obs)
+    obs['action'] = np.zeros((3, 4), np.float32)
     actions, _ = controller.predict(obs)
     assert actions.shape == (3, 4) and np.all(np.abs(actions) <= 1.0)
     # Its fast path gives SB3's own predict, batched and single, bit for bit.
     rng = np.random.default_rng(0)
     obs = {'navigation': rng.normal(0, 3, (5, 17)).astype(np.float32),
-           'lidar': rng.uniform(0, 1, (5, 1, 15, 15)).astype(np.float32)}
+           'lidar': rng.uniform(0, 1, (5, 1, 15, 15)).astype(np.float32),
+           'action': rng.uniform(-1, 1, (5, 4)).astype(np.float32)}
     expected, _ = controller.model.predict(controller.normalize(obs), deterministic=True)
     np.testing.assert_array_equal(controller.predict(obs)[0], expected)
     single = {k: v[2] for k, v in obs.items()}  # (a batch of one sums in another order)

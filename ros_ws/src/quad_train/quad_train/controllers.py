@@ -88,6 +88,7 @@ class PolicyController:
         except Exception as err:  # SB3 raises many types for a corrupt zip
             raise ValueError(f'cannot load policy {model_file}: {err}') from err
         self.sim_config = _run_sim_config(model_file, self.model.num_timesteps)
+        self._keys = frozenset(self.model.observation_space.spaces)
         self.normalizer = None
         candidates = [normalize_file] if normalize_file is not None else [
             model_file.with_name(model_file.stem + '_vecnormalize.pkl'),
@@ -134,6 +135,10 @@ class PolicyController:
         node's every step) they cost as much as the network. The same actions (tested)."""
         import torch
 
+        missing = self._keys - observation.keys()
+        if missing:
+            raise ValueError(f'observation lacks {sorted(missing)}: this policy was trained on '
+                             f'{sorted(self._keys)}')
         obs = self.normalize(observation)
         single = np.ndim(obs['navigation']) == 1
         tensors = {k: torch.as_tensor(np.asarray(v, dtype=np.float32)[None] if single else v,

@@ -8,8 +8,11 @@
 #   before the first sphere;
 # - decisions at 10 Hz (decision_interval 10; steps below are decisions, 0.1 s each), gamma
 #   0.97 (a 3.3 s horizon, the time from seeing a sphere to reaching it at 5-6 m/s);
-# - a crash penalty of -500 and the same for falling below r_min (hovering until r_min cost
-#   nothing more than flying on), plus +1 per metre of path;
+# - a crash penalty of -2000 and -500 for falling below r_min (hovering until r_min cost
+#   nothing more than flying on), plus +1 per metre of path: with -500 a crash cost less than
+#   the closeness penalty of a close pass or of a dead end, and the policy skimmed spheres
+#   and flew into dead ends;
+# - the observation carries the action held over the last decision (observe_action);
 # - spheres on the path (3d-obstacles), off it by up to 1.3 radii (3d-offset: some need a small
 #   detour, some none) and walls (3d-walls), mixed from the first step, with plain 3d paths;
 # - an MLP [256, 128, 64] on the navigation vector and the flattened closeness grid, PPO with
@@ -28,7 +31,8 @@ sim:
   action: velocity_command
   velocity_command: {min_speed: 4.0, max_speed: 6.0}
   decision_interval: 10
-  reward: {progress_coef: 1.0, crash_penalty: -500.0, floor_penalty: -500.0}
+  observe_action: true
+  reward: {progress_coef: 1.0, crash_penalty: -2000.0, floor_penalty: -500.0}
 policy: {extractor: flat, pi: [256, 128, 64], vf: [256, 128, 64], activation: tanh,
          log_std_init: -1.0}
 ppo:
