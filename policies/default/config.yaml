@@ -1,4 +1,4 @@
-name: fv10g
+name: fast_action_crash_p3
 seed: 0
 n_envs: 64
 stages:
@@ -7,7 +7,7 @@ stages:
   - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 9000000
+  steps: 12500000
   weights:
   - 0.15
   - 0.35
@@ -20,13 +20,14 @@ stages:
   - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 11000000
+  steps: 3000000
   weights:
   - 0.15
   - 0.35
   - 0.3
   - 0.2
-  reward: null
+  reward:
+    progress_coef: 3.0
   ppo:
     learning_rate: 0.0001
 sim:
@@ -59,7 +60,7 @@ sim:
     progress_coef: 1.0
     speed_coef: 0.0
     speed_limit: 10.0
-    crash_penalty: -500.0
+    crash_penalty: -2000.0
     floor_penalty: -500.0
     min_total: -2000.0
     max_steps: 10000
@@ -83,6 +84,7 @@ sim:
     max_elevation_offset: 1.5707963267948966
     max_heading_offset: 1.5707963267948966
   decision_interval: 10
+  observe_action: true
 policy:
   extractor: flat
   pi:

@@ -24,10 +24,10 @@ reward:
   closeness_scale: 12.5
   closeness_eps: 0.05
   path_easing: 0.0
-  progress_coef: 1.0
+  progress_coef: 3.0
   speed_coef: 0.0
   speed_limit: 10.0
-  crash_penalty: -500.0
+  crash_penalty: -2000.0
   floor_penalty: -500.0
   min_total: -2000.0
   max_steps: 10000
@@ -51,3 +51,4 @@ velocity_command:
   max_elevation_offset: 1.5707963267948966
   max_heading_offset: 1.5707963267948966
 decision_interval: 10
+observe_action: true

@@ -9,9 +9,9 @@
 # - decisions at 10 Hz (decision_interval 10; steps below are decisions, 0.1 s each), gamma
 #   0.97 (a 3.3 s horizon, the time from seeing a sphere to reaching it at 5-6 m/s);
 # - a crash penalty of -2000 and -500 for falling below r_min (hovering until r_min cost
-#   nothing more than flying on), plus +1 per metre of path: with -500 a crash cost less than
-#   the closeness penalty of a close pass or of a dead end, and the policy skimmed spheres
-#   and flew into dead ends;
+#   nothing more than flying on), plus +1 per metre of path: with a -500 crash, 33-40 % of the
+#   on-path spheres were hit and every dead end, where lingering costs more closeness penalty
+#   than that;
 # - the observation carries the action held over the last decision (observe_action);
 # - spheres on the path (3d-obstacles), off it by up to 1.3 radii (3d-offset: some need a small
 #   detour, some none) and walls (3d-walls), mixed from the first step, with plain 3d paths;
@@ -20,13 +20,17 @@
 name: fast
 seed: 0
 n_envs: 64
-# - then the learning rate at 1e-4 (from 9 M decisions on: the shipped policy is the 12.5 M
-#   checkpoint, picked over 10.5-13 M on episodes of seed 2000).
+# - then the learning rate at 1e-4 (from 9 M decisions on), and from 12.5 M +3 per metre of
+#   path instead of +1 (with the crash at -2000 alone it flew slowly, below the band, and 45 %
+#   of its 3d-obstacles episodes ended by r_min): the shipped policy is the 14.5 M checkpoint,
+#   picked over 14-15.5 M on episodes of seed 2000.
 stages:
   - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
      steps: 9000000}
   - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
      steps: 3500000, ppo: {learning_rate: 0.0001}}
+  - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
+     steps: 2000000, ppo: {learning_rate: 0.0001}, reward: {progress_coef: 3.0}}
 sim:
   action: velocity_command
   velocity_command: {min_speed: 4.0, max_speed: 6.0}
