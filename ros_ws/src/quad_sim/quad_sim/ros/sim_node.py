@@ -4,7 +4,8 @@ It waits for a complete layout (``path``, ``obstacles`` and ``start_pose`` with 
 starts an episode from it, and then steps :class:`BatchSimulator` (one vehicle): the same
 dynamics, collision and episode-end rules as the Gymnasium env. Each step publishes the new
 state (and ``/clock``) first and scores it (reward, collision, episode end; then the status)
-after, so that the LIDAR and policy nodes work on it meanwhile.
+after, so that the LIDAR and policy nodes work on it meanwhile. ``/clock`` and the per-step
+status go out only while something subscribes to them; the episode's end always does.
 
 - ``lockstep``: step k runs only when the command stamped with step k's time arrives; the
   node publishes ``/clock``, so the others run on sim time. Until that command comes, the

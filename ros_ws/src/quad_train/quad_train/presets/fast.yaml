@@ -15,8 +15,8 @@
 # - the observation carries the action held over the last decision (observe_action);
 # - spheres on the path (3d-obstacles), off it by up to 1.3 radii (3d-offset: some need a small
 #   detour, some none) and walls (3d-walls), mixed from the first step, with plain 3d paths;
-# - an MLP [256, 128, 64] on the navigation vector and the flattened closeness grid, PPO with
-#   64 envs, n_steps 256, batch 1024, initial action sigma 0.37.
+# - an MLP [256, 128, 64] on the navigation vector, the held action and the flattened
+#   closeness grid, PPO with 64 envs, n_steps 256, batch 1024, initial action sigma 0.37.
 name: fast
 seed: 0
 n_envs: 64
