@@ -54,6 +54,23 @@ def gym_positions(config: SimConfig, scenario: str, seed: int, ctl=None) -> np.n
             return np.array(out)
 
 
+def lockstep_positions(procs, watcher, scenario: str, seed: int, config_file, *args: str
+                       ) -> np.ndarray:
+    """Positions at every step of one lockstep episode of the twin, as published on odom."""
+    states = {}
+    watcher.node.create_subscription(
+        conv.Odometry, common.ODOM,
+        lambda m: states.__setitem__(conv.stamp_key(m.header.stamp), conv.odometry_to_state(m)),
+        common.DEEP)
+    twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', scenario,
+                        '--seed', str(seed), '--config', str(config_file), *args,
+                        '--observers', '1', '--timeout', '150'])
+    watcher.spin_until(lambda: twin.poll() is not None, 170, 'the twin to finish')
+    output = twin.stdout.read()
+    assert twin.returncode == 0, output
+    return np.array([states[k][:3] for k in sorted(states)])
+
+
 # The third flies collective thrust and body rates, each held for three steps: the policy
 # node must decide on the env's steps and hold in between.
 @pytest.mark.parametrize('scenario, seed, extra', [
@@ -63,18 +80,7 @@ def test_lockstep_twin_flies_the_same_trajectory_as_the_gym_env(
         tmp_path, procs, watcher, scenario, seed, extra):
     config_file = tmp_path / 'sim.yaml'
     config_file.write_text('reward: {max_steps: 300}\n' + extra)
-    states = {}
-    watcher.node.create_subscription(
-        conv.Odometry, common.ODOM,
-        lambda m: states.__setitem__(conv.stamp_key(m.header.stamp), conv.odometry_to_state(m)),
-        common.DEEP)
-    twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', scenario,
-                        '--seed', str(seed), '--config', str(config_file), '--observers', '1',
-                        '--timeout', '150'])
-    watcher.spin_until(lambda: twin.poll() is not None, 170, 'the twin to finish')
-    output = twin.stdout.read()
-    assert twin.returncode == 0, output
-    twin_positions = np.array([states[k][:3] for k in sorted(states)])
+    twin_positions = lockstep_positions(procs, watcher, scenario, seed, config_file)
     config = SimConfig.from_yaml(config_file)
     expected = gym_positions(config, scenario, seed)
     assert len(twin_positions) == 301
@@ -95,18 +101,8 @@ def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, pr
         policy.sim_config.reward, max_steps=300))
     config_file = tmp_path / 'sim.yaml'
     config_file.write_text(yaml.safe_dump(to_mapping(sim)))
-    states = {}
-    watcher.node.create_subscription(
-        conv.Odometry, common.ODOM,
-        lambda m: states.__setitem__(conv.stamp_key(m.header.stamp), conv.odometry_to_state(m)),
-        common.DEEP)
-    twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', '3d',
-                        '--seed', '2', '--config', str(config_file), '--controller', str(model),
-                        '--observers', '1', '--timeout', '150'])
-    watcher.spin_until(lambda: twin.poll() is not None, 170, 'the twin to finish')
-    output = twin.stdout.read()
-    assert twin.returncode == 0, output
-    twin_positions = np.array([states[k][:3] for k in sorted(states)])[::sim.decision_interval]
+    twin_positions = lockstep_positions(procs, watcher, '3d', 2, config_file,
+                                        '--controller', str(model))[::sim.decision_interval]
     expected = gym_positions(sim, '3d', 2, policy)
     assert len(twin_positions) == len(expected) == 31
     assert np.max(np.abs(twin_positions - expected)) < 1e-6
