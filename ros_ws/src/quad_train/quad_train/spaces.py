@@ -11,6 +11,7 @@ from gymnasium import spaces
 
 from quad_sim.core.config import SimConfig
 from quad_sim.core.metrics import FAILURE_PROGRESS
+from quad_sim.core.observation import navigation_fields
 from quad_sim.core.simulator import BatchSimulator
 from quad_sim.core.simulator import EndReason
 from quad_sim.core.simulator import StepResult
@@ -19,7 +20,7 @@ from quad_sim.core.simulator import StepResult
 def observation_space(config: SimConfig) -> spaces.Dict:
     """Dict of ``navigation`` (17,), ``lidar`` (1, 15, 15) closeness and, with
     ``config.observe_action``, the held ``action`` (4,), float32."""
-    nav_size = 9 + 2 * len(config.lookaheads) + 2
+    nav_size = len(navigation_fields(config.lookaheads))
     items = {
         'navigation': spaces.Box(-np.inf, np.inf, (nav_size,), np.float32),
         'lidar': spaces.Box(0.0, 1.0, (1, *config.lidar.shape), np.float32),

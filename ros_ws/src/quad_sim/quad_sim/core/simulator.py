@@ -32,6 +32,7 @@ from quad_sim.core.control import BaselineController
 from quad_sim.core.control import action_to_forces
 from quad_sim.core.control import rate_command_to_forces
 from quad_sim.core.guidance import Tracking
+from quad_sim.core.observation import navigation_fields
 from quad_sim.core.observation import observation_dict
 from quad_sim.core.observation import observe
 from quad_sim.core.path import QPMI
@@ -120,7 +121,7 @@ class BatchSimulator:
         self.collided = np.zeros(n, dtype=bool)
         self.scenarios: list[Scenario | None] = [None] * n
         self._unevaluated = False  # integrate() has moved x on and evaluate() is due
-        nav_size = 9 + 2 * len(config.lookaheads) + 2
+        nav_size = len(navigation_fields(config.lookaheads))
         self.navigation = np.zeros((n, nav_size), dtype=np.float32)
         self.closeness = np.zeros((n, 1, *config.lidar.shape), dtype=np.float32)
         self.action = np.zeros((n, 4), dtype=np.float32)
