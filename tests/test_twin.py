@@ -91,7 +91,13 @@ def test_lockstep_twin_flies_the_same_trajectory_as_the_gym_env(
 
 def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, procs, watcher):
     # An untrained policy's actions depend on every input: a node that showed it another
-    # held action than the env does (or none) would fly elsewhere.
+    # held action than the env does (or none), or the scan of another state, would fly
+    # elsewhere. The sphere ahead is in LIDAR range at nearly every decision, and the
+    # policy decides every 10 steps: the LIDAR node scans those states only.
+    scenario = tmp_path / 'sphere_ahead.yaml'
+    scenario.write_text('waypoints: [[0, 0, 0], [50, 0, 0], [100, 0, 0]]\n'
+                        'spheres: [{center: [20, 0.5, 0], radius: 2}]\n'
+                        'start_offset_m: [0, 0]\n')
     tiny = tiny_config()
     config = dataclasses.replace(tiny, stages=tiny.stages[:1],
                                  sim=dataclasses.replace(tiny.sim, observe_action=True))
@@ -101,9 +107,9 @@ def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, pr
         policy.sim_config.reward, max_steps=300))
     config_file = tmp_path / 'sim.yaml'
     config_file.write_text(yaml.safe_dump(to_mapping(sim)))
-    twin_positions = lockstep_positions(procs, watcher, '3d', 2, config_file,
+    twin_positions = lockstep_positions(procs, watcher, str(scenario), 2, config_file,
                                         '--controller', str(model))[::sim.decision_interval]
-    expected = gym_positions(sim, '3d', 2, policy)
+    expected = gym_positions(sim, str(scenario), 2, policy)
     assert len(twin_positions) == len(expected) == 31
     assert np.max(np.abs(twin_positions - expected)) < 1e-6
 
@@ -184,6 +190,37 @@ def test_policy_node_rejects_malformed_messages_and_keeps_answering(procs, watch
     policy.wait(20)
     log = policy.stdout.read()
     assert 'rejected odometry' in log and 'rejected scan' in log
+
+
+def test_lidar_node_scans_the_decisions_and_any_state_sent_again(tmp_path, procs, watcher):
+    from quad_sim.core.dynamics import QuadState
+
+    config_file = tmp_path / 'sim.yaml'
+    config_file.write_text('decision_interval: 10\n')
+    scans = []
+    watcher.node.create_subscription(
+        conv.PointCloud2, common.SCAN,
+        lambda m: scans.append(round(conv.from_time(m.header.stamp) / 0.01)), common.DEEP)
+    obstacles = watcher.node.create_publisher(conv.MarkerArray, common.OBSTACLES,
+                                              common.LATCHED)
+    obstacles.publish(conv.spheres_to_markers(np.array([[20.0, 0, 0]]), np.array([2.0]),
+                                              conv.to_time(0)))
+    odom = watcher.node.create_publisher(conv.Odometry, common.ODOM, common.STREAM)
+    procs.node('lidar_node', f'config:={config_file}')
+    x = QuadState.at_rest(np.zeros((1, 3))).x[0]
+
+    def send(tick):
+        odom.publish(conv.state_to_odometry(x, conv.to_time(tick * 0.01)))
+
+    # Step 0 until its scan comes back: then the node has the obstacles and has matched us.
+    watcher.spin_until(lambda: send(0) or scans, 60, 'the scan of step 0')
+    scans.clear()
+    for tick in (1, 2, 2, 9, 10):
+        send(tick)
+    watcher.spin_until(lambda: 10 in scans, 30, 'the scan of step 10')
+    # Step 2 as it came again; 1 and 9 are no decision (scans of step 0 still in flight
+    # when the list was cleared come first).
+    assert [t for t in scans if t] == [2, 10]
 
 
 def test_missing_policy_file_stops_the_twin_naming_the_node(procs):

@@ -68,6 +68,14 @@ def sim_config(node: Node) -> SimConfig:
     return SimConfig.from_yaml(file) if file else SimConfig()
 
 
+def tick(key: tuple[int, int], step_size: float) -> int:
+    """The sim step a stamp (sec, nanosec) marks: the sim stamps step k with k x step_size,
+    and starts every episode on a multiple of the decision interval, so ``tick % interval == 0``
+    marks the decisions (the env's steps 0, N, 2N... of the episode) in every node alike,
+    whenever that node joined."""
+    return round((key[0] + key[1] * 1e-9) / step_size)
+
+
 def check_choice(name: str, value: str, choices: tuple[str, ...]) -> str:
     if value not in choices:
         raise ValueError(f'parameter {name} must be one of {choices}, got {value!r}')

@@ -1,6 +1,9 @@
-"""lidar_node: casts the 15 x 15 scan for every state and publishes it as PointCloud2.
+"""lidar_node: casts the 15 x 15 scan of the states a policy decides on, as PointCloud2.
 
-The scan carries the state's stamp, so the policy pairs them exactly.
+It scans once per decision (every ``decision_interval``-th step of the config, as the env's
+policy sees the LIDAR; every state with the thesis's config) and any state the sim sends
+again (in lockstep something waits on it: a policy that joined mid-episode). The scan carries
+the state's stamp, so the policy pairs them exactly.
 """
 
 from __future__ import annotations
@@ -20,7 +23,11 @@ from quad_sim.ros import wire
 class LidarNode(Node):
     def __init__(self) -> None:
         super().__init__('lidar_node')
-        self.config = common.sim_config(self).lidar
+        config = common.sim_config(self)
+        self.config = config.lidar
+        self.step_size = config.params.step_size
+        self.interval = config.decision_interval
+        self.last: tuple[int, int] | None = None  # the stamp of the latest state received
         self.spheres: tuple[np.ndarray, np.ndarray] | None = None
         # The ray loop compiles on its first call (or loads from Numba's cache): now, rather
         # than on the first state of a realtime run.
@@ -49,7 +56,9 @@ class LidarNode(Node):
         except conv.MessageError as err:
             self.get_logger().error(f'rejected odometry: {err}', throttle_duration_sec=1.0)
             return
-        self.pub.publish(self.scan(x, stamp))
+        again, self.last = stamp == self.last, stamp
+        if again or common.tick(stamp, self.step_size) % self.interval == 0:
+            self.pub.publish(self.scan(x, stamp))
 
     def scan(self, x: np.ndarray, stamp: tuple[int, int]) -> bytes:
         """The serialised scan cloud of state ``x`` (13,), stamped (sec, nanosec)."""

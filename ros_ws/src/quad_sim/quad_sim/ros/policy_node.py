@@ -7,9 +7,13 @@ asks the controller (``baseline``, ``default`` = the shipped policy, or a policy
 on the first step of every decision (``decision_interval`` steps; the action is held in
 between, as in the env; a config with ``observe_action`` shows the controller the previous
 decision's action, zeros on an episode's first, as the env does), and publishes the rotor
-forces for that state, stamped like it. A stamp it has answered before gets the same command
-again (the sim re-sends states in lockstep); a stamp that does not follow the previous one by
-one step starts a new episode (tracking restarts at s = 0).
+forces for that state, stamped like it. It waits for the scan only where the controller
+reads one, a trained policy's decisions (and the first state it sees, if it joined
+mid-episode): the held action in between is flown from the state alone, and so is the
+baseline, which never looks at the LIDAR, at every step; in lockstep the LIDAR node is off the
+loop's critical path there. A stamp it has answered before gets the same command again (the
+sim re-sends states in lockstep); a stamp that does not follow the previous one by one step
+starts a new episode (tracking restarts at s = 0).
 Inference latency is logged every ``report_every`` commands and at shutdown.
 """
 
@@ -61,6 +65,7 @@ class PolicyNode(Node):
         if threads < 1:
             raise ValueError(f'parameter torch_threads must be >= 1, got {threads}')
         self.controller = load(name, self.config, threads)
+        self.reads_scan = name != 'baseline'
         trained = getattr(self.controller, 'sim_config', None)
         if trained is not None and not self.get_parameter('config').value:
             self.config = trained  # a policy flies the action space it was trained with
@@ -112,14 +117,18 @@ class PolicyNode(Node):
         if self.path is None:
             self.get_logger().warn('no path received yet: no command', throttle_duration_sec=2.0)
             return
-        self._pair(key, self.states, self.prepare(key, x))
+        prepared = self.prepare(key, x)
+        if self.reads_scan and (self.decides(key) or self.action is None):
+            self._pair(key, self.states, prepared)
+        else:
+            self.answer(key, prepared, None)
 
     def prepare(self, key, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """The state, its navigation vector and its step in the episode; the tracking moves
         on once per stamp (a re-sent state gets what it got before)."""
         if self.prepared is not None and self.prepared[0] == key:
             return self.prepared[1]
-        tick = round((key[0] + key[1] * 1e-9) / self.dt)
+        tick = common.tick(key, self.dt)
         if self.last_tick is None or tick != self.last_tick + 1:
             self.tracking = None  # a new episode: tracking restarts at s = 0
             self.first_tick = tick
@@ -128,6 +137,10 @@ class PolicyNode(Node):
                                                 self.tracking)
         self.prepared = (key, (x, nav, tick - self.first_tick))
         return self.prepared[1]
+
+    def decides(self, key) -> bool:
+        """Whether the state stamped ``key`` starts a decision (the env's step 0, N, 2N...)."""
+        return common.tick(key, self.dt) % self.config.decision_interval == 0
 
     def _on_scan(self, data: bytes) -> None:
         try:
@@ -145,12 +158,14 @@ class PolicyNode(Node):
             del store[old]
 
     def answer(self, key, prepared: tuple[np.ndarray, np.ndarray, int],
-               ranges: np.ndarray) -> None:
+               ranges: np.ndarray | None) -> None:
+        """Publish the command for a state; ``ranges``: its scan, None where the controller
+        does not read one."""
         if self.last is not None and self.last[0] == key:
             self.pub.publish(self.last[1])
             return
         x, nav, step = prepared
-        if step % self.config.decision_interval == 0 or self.action is None:
+        if self.decides(key) or self.action is None:
             held = _NO_ACTION if self.action is None or step == 0 else np.clip(
                 self.action, -1.0, 1.0).astype(np.float32)  # as the simulator keeps it
             self.action = self.decide(nav, ranges, held)
@@ -159,11 +174,16 @@ class PolicyNode(Node):
         self.last = (key, msg)
         self.pub.publish(msg)
 
-    def decide(self, nav: np.ndarray, ranges: np.ndarray, held: np.ndarray) -> np.ndarray:
+    def decide(self, nav: np.ndarray, ranges: np.ndarray | None,
+               held: np.ndarray) -> np.ndarray:
         """The controller's action (1, 4) for one observation (``held``: the action (1, 4)
-        of the last decision), timed."""
-        grid = lidar_grid(ranges[None], self.config.lidar.max_range)
-        obs = observation_dict(nav, grid, held, self.config.observe_action)
+        of the last decision; ``ranges`` None: the baseline, which reads the navigation
+        only), timed."""
+        if ranges is None:
+            obs = {'navigation': nav}
+        else:
+            grid = lidar_grid(ranges[None], self.config.lidar.max_range)
+            obs = observation_dict(nav, grid, held, self.config.observe_action)
         start = time.perf_counter()
         action, _ = self.controller.predict(obs, deterministic=True)
         self.latency_ms.append(1e3 * (time.perf_counter() - start))

@@ -15,7 +15,9 @@ status go out only while something subscribes to them; the episode's end always 
   subscribers and goes out twice before the loop starts, so a recorder or monitor that the
   sim already sees has half a second to see the sim too: none misses a step. Each episode's
   clock starts at a whole second at least one second after the previous one ended, so a
-  stamp that does not follow the previous one by one step marks a new episode.
+  stamp that does not follow the previous one by one step marks a new episode; and on a multiple
+  of the decision interval, so the LIDAR and policy nodes tell the decisions' steps from the
+  stamp alone (:func:`common.tick`).
 - ``realtime``: a 100 Hz wall-clock timer steps with the latest command. A command older than
   ``command_timeout`` s triggers the failsafe: every rotor at hover force (-m g / 4), with a
   throttled warning, until a fresh command arrives.
@@ -123,8 +125,10 @@ class SimNode(Node):
     def start_episode(self) -> None:
         self.sim.reset([0], [self.scenario()])
         self.episode += 1
-        # A whole second at least one second later: every node sees the episode boundary.
-        self.tick = (self.tick // 100 + 2) * 100 if self.episode else 0
+        # A whole second at least one second later (every node sees the episode boundary),
+        # on the decisions' grid.
+        unit = math.lcm(100, self.config.decision_interval)
+        self.tick = -(-(self.tick + 100) // unit) * unit if self.episode else 0
         self.running = True
         self.sends = 0  # of the current state
         self.first_step_wall: float | None = None  # monotonic time of the episode's first step
