@@ -40,6 +40,16 @@ def watcher(domain):
     w.close()
 
 
+@pytest.fixture(scope='module')
+def tiny_policy(tmp_path_factory):
+    """A tiny, barely trained policy of preset fast that observes its held action (decisions
+    every 10 steps)."""
+    tiny = tiny_config()
+    config = dataclasses.replace(tiny, stages=tiny.stages[:1],
+                                 sim=dataclasses.replace(tiny.sim, observe_action=True))
+    return train(config, tmp_path_factory.mktemp('tiny') / 'run', progress=False)
+
+
 def gym_positions(config: SimConfig, scenario: str, seed: int, ctl=None) -> np.ndarray:
     """Positions at every decision of one episode in the Gymnasium env (default: flown by
     the baseline)."""
@@ -89,7 +99,8 @@ def test_lockstep_twin_flies_the_same_trajectory_as_the_gym_env(
     assert np.max(np.abs(twin_positions - expected)) < 1e-6
 
 
-def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, procs, watcher):
+def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, procs, watcher,
+                                                                   tiny_policy):
     # An untrained policy's actions depend on every input: a node that showed it another
     # held action than the env does (or none), or the scan of another state, would fly
     # elsewhere. The sphere ahead is in LIDAR range at nearly every decision, and the
@@ -98,10 +109,7 @@ def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, pr
     scenario.write_text('waypoints: [[0, 0, 0], [50, 0, 0], [100, 0, 0]]\n'
                         'spheres: [{center: [20, 0.5, 0], radius: 2}]\n'
                         'start_offset_m: [0, 0]\n')
-    tiny = tiny_config()
-    config = dataclasses.replace(tiny, stages=tiny.stages[:1],
-                                 sim=dataclasses.replace(tiny.sim, observe_action=True))
-    model = train(config, tmp_path / 'run', progress=False)
+    model = tiny_policy
     policy = PolicyController(model)
     sim = dataclasses.replace(policy.sim_config, reward=dataclasses.replace(
         policy.sim_config.reward, max_steps=300))
@@ -149,7 +157,8 @@ def test_bad_parameter_is_a_clear_error_at_start(procs):
     assert 'torch_threads must be >= 1, got 0' in policy.stdout.read()
 
 
-def test_policy_node_rejects_malformed_messages_and_keeps_answering(procs, watcher):
+def test_policy_node_rejects_malformed_messages_and_keeps_answering(procs, watcher,
+                                                                    tiny_policy):
     import numpy as np
 
     from quad_sim.core import lidar
@@ -163,7 +172,7 @@ def test_policy_node_rejects_malformed_messages_and_keeps_answering(procs, watch
     scan = watcher.node.create_publisher(conv.PointCloud2, common.SCAN, common.STREAM)
     path.publish(conv.waypoints_to_path(np.array([[0.0, 0, 0], [50, 0, 0], [100, 0, 0]]),
                                         conv.to_time(0)))
-    policy = procs.node('policy_node')
+    policy = procs.node('policy_node', f'controller:={tiny_policy}')  # it reads the scan
     watcher.spin_until(lambda: odom.get_subscription_count() and scan.get_subscription_count(),
                        60, 'the policy node')
     cfg = lidar.LidarConfig()

@@ -2,8 +2,9 @@
 
 It scans once per decision (every ``decision_interval``-th step of the config, as the env's
 policy sees the LIDAR; every state with the thesis's config) and any state the sim sends
-again (in lockstep something waits on it: a policy that joined mid-episode). The scan carries
-the state's stamp, so the policy pairs them exactly.
+again (in lockstep something waits on it: a policy that joined mid-episode), while anything
+subscribes to the scan (the baseline does not: unrecorded, it flies without a LIDAR's work).
+The scan carries the state's stamp, so the policy pairs them exactly.
 """
 
 from __future__ import annotations
@@ -50,6 +51,8 @@ class LidarNode(Node):
         if self.spheres is None:
             self.get_logger().warn('no obstacles received yet: not scanning',
                                    throttle_duration_sec=2.0)
+            return
+        if not self.pub.get_subscription_count():
             return
         try:
             stamp, x = wire.read_odometry(data)

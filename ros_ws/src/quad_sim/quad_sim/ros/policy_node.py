@@ -10,8 +10,8 @@ decision's action, zeros on an episode's first, as the env does), and publishes 
 forces for that state, stamped like it. It waits for the scan only where the controller
 reads one, a trained policy's decisions (and the first state it sees, if it joined
 mid-episode): the held action in between is flown from the state alone, and so is the
-baseline, which never looks at the LIDAR, at every step; in lockstep the LIDAR node is off the
-loop's critical path there. A stamp it has answered before gets the same command again (the
+baseline, which never looks at the LIDAR and does not subscribe to it; in lockstep the LIDAR
+node is off the loop's critical path there. A stamp it has answered before gets the same command again (the
 sim re-sends states in lockstep); a stamp that does not follow the previous one by one step
 starts a new episode (tracking restarts at s = 0).
 Inference latency is logged every ``report_every`` commands and at shutdown.
@@ -94,8 +94,9 @@ class PolicyNode(Node):
         self.create_subscription(conv.Path, common.PATH, self._on_path, common.LATCHED)
         self.create_subscription(conv.Odometry, common.ODOM, self._on_odom, common.STREAM,
                                  raw=True)
-        self.create_subscription(conv.PointCloud2, common.SCAN, self._on_scan, common.STREAM,
-                                 raw=True)
+        if self.reads_scan:
+            self.create_subscription(conv.PointCloud2, common.SCAN, self._on_scan,
+                                     common.STREAM, raw=True)
         self.get_logger().info(f'flying {name}')
 
     def _on_path(self, msg: conv.Path) -> None:
