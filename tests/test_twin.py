@@ -201,6 +201,54 @@ def test_policy_node_rejects_malformed_messages_and_keeps_answering(procs, watch
     assert 'rejected odometry' in log and 'rejected scan' in log
 
 
+def test_policy_node_decides_a_step_once_when_its_state_comes_again(tiny_policy):
+    # In lockstep the sim re-sends a state every 0.5 s, also while its first copy is being
+    # answered; the LIDAR node scans the copy too, and that late scan must not decide the
+    # step again once the next state has come (the node would fly another held action).
+    import rclpy
+
+    from quad_sim.core import lidar
+    from quad_sim.core.dynamics import QuadState
+    from quad_sim.ros import wire
+    from quad_sim.ros.policy_node import PolicyNode
+    from ros_harness import new_domain
+
+    rclpy.init(args=['--ros-args', '-p', f'controller:={tiny_policy}'], domain_id=new_domain())
+    try:
+        node = PolicyNode()
+        sent = []
+        node.pub.publish = lambda data: sent.append(common.tick(wire.read_command(data)[0],
+                                                                0.01))
+        node._on_path(conv.waypoints_to_path(np.array([[0.0, 0, 0], [50, 0, 0], [100, 0, 0]]),
+                                             conv.to_time(0)))
+        x = QuadState.at_rest(np.zeros((1, 3))).x[0]
+        cfg = node.config.lidar
+        ranges = np.full((15, 15), 25.0)
+        ranges[7, 7] = 9.0  # a sphere ahead
+        dirs = lidar.ray_directions(np.zeros(1), np.zeros(1), cfg)[0]
+
+        def odom(tick):
+            node._on_odom(wire.odometry(x, conv.stamp_key(conv.to_time(tick * 0.01))))
+
+        def scan(tick):
+            node._on_scan(node.codec.cloud(ranges, dirs, x[:3], cfg.max_range,
+                                           conv.stamp_key(conv.to_time(tick * 0.01))))
+
+        for tick in range(11):
+            odom(tick)
+            if tick % 10 == 0:
+                scan(tick)
+        decided = node.action.copy()
+        odom(10)  # the re-sent copy of step 10...
+        odom(11)  # ...the sim has its command and moves on...
+        scan(10)  # ...and the copy's scan comes late
+        assert sent == list(range(12))
+        assert np.array_equal(node.action, decided)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
 def test_lidar_node_scans_the_decisions_and_any_state_sent_again(tmp_path, procs, watcher):
     from quad_sim.core.dynamics import QuadState
 

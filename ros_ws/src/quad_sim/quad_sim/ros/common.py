@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -76,6 +78,18 @@ def tick(key: tuple[int, int], step_size: float) -> int:
     return round((key[0] + key[1] * 1e-9) / step_size)
 
 
+def declare_busy_poll(node: Node) -> float:
+    """The ``busy_poll`` parameter (s): how long the node polls for the next message without
+    sleeping after each answer (:func:`spin`); 0 = never."""
+    seconds = declare(
+        node, 'busy_poll', 0.0,
+        'lockstep: seconds to poll for the next message without sleeping after each answer '
+        '(0: sleep at once); faster, at the cost of a busy core while the loop runs')
+    if not seconds >= 0.0:
+        raise ValueError(f'parameter busy_poll must be >= 0, got {seconds}')
+    return seconds
+
+
 def check_choice(name: str, value: str, choices: tuple[str, ...]) -> str:
     if value not in choices:
         raise ValueError(f'parameter {name} must be one of {choices}, got {value!r}')
@@ -91,12 +105,23 @@ def spin(node: Node, stop: threading.Event) -> None:
     times faster than with the SingleThreadedExecutor. Its ``spin()`` never dispatches with the
     Jazzy wheels here (it busy-waits and misses even a steady stream), while ``spin_once`` does,
     latched samples that arrived before the node was added included: hence the loop.
+
+    Until the monotonic time ``node.poll_until`` (if the node sets it: ``busy_poll``) it polls
+    without sleeping, yielding the core to anything else runnable at each turn. In lockstep
+    the next message comes within a millisecond or two, and a thread that sleeps in between
+    comes back to cold caches: on this 2-core VM each callback then costs 2-3x the CPU time
+    it takes in a loop that does not sleep, and polling sim and policy ran the loop ~1.4x
+    faster (scripts/bench_twin.py).
     """
     executor = EventsExecutor(context=node.context)
     executor.add_node(node)
     try:
         while node.context.ok() and not stop.is_set():
-            executor.spin_once(timeout_sec=0.1)
+            if time.monotonic() < getattr(node, 'poll_until', 0.0):
+                executor.spin_once(timeout_sec=0.0)
+                os.sched_yield()
+            else:
+                executor.spin_once(timeout_sec=0.1)
     finally:
         executor.shutdown()
 

@@ -1,19 +1,20 @@
 """policy_node: the observation from the messages, a controller, the rotor-force command.
 
-For every state (``odom``) and the scan with the same stamp it builds exactly the observation
-the Gymnasium env gives (:mod:`quad_sim.core.observation`, the same closest-point tracking:
-the navigation part as soon as the state arrives, while the LIDAR node is still scanning it),
-asks the controller (``baseline``, ``default`` = the shipped policy, or a policy ``.zip``)
-on the first step of every decision (``decision_interval`` steps; the action is held in
-between, as in the env; a config with ``observe_action`` shows the controller the previous
-decision's action, zeros on an episode's first, as the env does), and publishes the rotor
-forces for that state, stamped like it. It waits for the scan only where the controller
-reads one, a trained policy's decisions (and the first state it sees, if it joined
-mid-episode): the held action in between is flown from the state alone, and so is the
-baseline, which never looks at the LIDAR and does not subscribe to it; in lockstep the LIDAR
-node is off the loop's critical path there. A stamp it has answered before gets the same command again (the
-sim re-sends states in lockstep); a stamp that does not follow the previous one by one step
-starts a new episode (tracking restarts at s = 0).
+For every state (``odom``) it builds exactly the observation the Gymnasium env gives
+(:mod:`quad_sim.core.observation`, the same closest-point tracking), asks the controller
+(``baseline``, ``default`` = the shipped policy, or a policy ``.zip``) on the first step of
+every decision (``decision_interval`` steps, on the sim's grid: :func:`common.tick`; the action
+is held in between, as in the env; a config with ``observe_action`` shows the controller the
+previous decision's action, zeros on an episode's first, as the env does), and publishes the
+rotor forces for that state, stamped like it. It waits for the scan with the state's stamp
+only where the controller reads one: a trained policy's decisions (and the first state it
+sees, if it joined mid-episode). The held action in between is flown from the state alone,
+and so is the baseline, which never looks at the LIDAR and does not subscribe to it: in
+lockstep the LIDAR node is off the loop's critical path there. A stamp it has answered before
+gets the same command again (the sim re-sends states in lockstep); a stamp that does not
+follow the previous one by one step starts a new episode (tracking restarts at s = 0).
+``busy_poll`` > 0 (the twin sets it in lockstep) keeps it polling for the next state that
+long after each answer, instead of sleeping (:func:`common.spin`).
 Inference latency is logged every ``report_every`` commands and at shutdown.
 """
 
@@ -39,6 +40,12 @@ from quad_sim.ros import wire
 _NO_ACTION = np.zeros((1, 4), dtype=np.float32)  # what the env observes at an episode's start
 
 
+def _drop_before(store: dict, key) -> None:
+    """Forget the entries of ``store`` stamped before ``key``: unpaired leftovers."""
+    for old in [k for k in store if k < key]:
+        del store[old]
+
+
 def load(name: str, config, threads: int):
     """The controller called ``name``; trained policies need the quad_train package."""
     if name == 'baseline':
@@ -56,6 +63,8 @@ class PolicyNode(Node):
         name = common.declare(self, 'controller', 'baseline',
                               "'baseline', 'default' (the shipped policy) or a policy .zip")
         self.config = common.sim_config(self)
+        self.busy_poll = common.declare_busy_poll(self)
+        self.poll_until = 0.0  # common.spin polls until then
         self.report_every = common.declare(self, 'report_every', 1000,
                                            'log latency statistics every N commands')
         # One observation gains nothing from more threads, and on a busy machine they stall
@@ -119,6 +128,10 @@ class PolicyNode(Node):
             self.get_logger().warn('no path received yet: no command', throttle_duration_sec=2.0)
             return
         prepared = self.prepare(key, x)
+        # Pairings of earlier states are moot: the sim moved on. (A state re-sent while its
+        # first copy was answered, left unpaired, would otherwise pair with the re-sent
+        # state's late scan and decide that step a second time.)
+        _drop_before(self.states, key)
         if self.reads_scan and (self.decides(key) or self.action is None):
             self._pair(key, self.states, prepared)
         else:
@@ -155,8 +168,7 @@ class PolicyNode(Node):
         store[key] = value
         if key in self.states and key in self.scans:
             self.answer(key, self.states.pop(key), self.scans.pop(key))
-        for old in [k for k in store if k < key]:  # unpaired leftovers of earlier steps
-            del store[old]
+        _drop_before(store, key)
 
     def answer(self, key, prepared: tuple[np.ndarray, np.ndarray, int],
                ranges: np.ndarray | None) -> None:
@@ -174,6 +186,8 @@ class PolicyNode(Node):
         msg = wire.command(forces, key)
         self.last = (key, msg)
         self.pub.publish(msg)
+        if self.busy_poll:
+            self.poll_until = time.monotonic() + self.busy_poll
 
     def decide(self, nav: np.ndarray, ranges: np.ndarray | None,
                held: np.ndarray) -> np.ndarray:

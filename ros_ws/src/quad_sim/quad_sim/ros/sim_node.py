@@ -18,6 +18,8 @@ status go out only while something subscribes to them; the episode's end always 
   stamp that does not follow the previous one by one step marks a new episode; and on a multiple
   of the decision interval, so the LIDAR and policy nodes tell the decisions' steps from the
   stamp alone (:func:`common.tick`).
+  With ``busy_poll`` > 0 (the twin sets it) the node polls for the command that long after
+  each step instead of sleeping (:func:`common.spin`).
 - ``realtime``: a 100 Hz wall-clock timer steps with the latest command. A command older than
   ``command_timeout`` s triggers the failsafe: every rotor at hover force (-m g / 4), with a
   throttled warning, until a fresh command arrives.
@@ -62,6 +64,8 @@ class SimNode(Node):
             self, 'odom_subscribers', 2,
             'lockstep: subscribers of odom (lidar, policy, recorder...) to wait for before '
             'the first state, so none misses a step')
+        self.busy_poll = common.declare_busy_poll(self)
+        self.poll_until = 0.0  # common.spin polls until then
         if not self.command_timeout > 0 or not self.resend_period > 0:
             raise ValueError('command_timeout and resend_period must be > 0')
         self.dt = self.config.params.step_size
@@ -203,6 +207,8 @@ class SimNode(Node):
                 f'episode {self.episode} ended: {reason.label} after {self.sim.steps[0]} '
                 f'steps, progress {self.sim.tracking.progress[0]:.3f}')
         self.publish_status(ended=bool(reason))
+        if self.busy_poll and self.running:
+            self.poll_until = time.monotonic() + self.busy_poll
 
     def _on_command(self, data: bytes) -> None:
         try:

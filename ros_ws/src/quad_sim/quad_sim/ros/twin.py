@@ -68,6 +68,8 @@ def children(args: argparse.Namespace) -> list[Child]:
     # they send with the stamp of what they answer, and a /clock subscription would cost each
     # of them a callback per step on the lockstep loop's critical path.
     sim_time = {'use_sim_time': args.mode == 'lockstep'}
+    # The two nodes of every lockstep step poll for its next message instead of sleeping.
+    poll = {'busy_poll': args.busy_poll} if args.mode == 'lockstep' else {}
     config = {'config': args.config} if args.config else {}
     out = []
     if args.record:
@@ -78,10 +80,10 @@ def children(args: argparse.Namespace) -> list[Child]:
                                                    'seed': args.seed})),
         Child('sim_node', node_argv('sim_node', {
             'mode': args.mode, 'odom_subscribers': 2 + bool(args.record) + args.observers,
-            **config})),
+            **poll, **config})),
         Child('lidar_node', node_argv('lidar_node', config)),
         Child('policy_node', node_argv('policy_node', {'controller': args.controller,
-                                                       **config})),
+                                                       **poll, **config})),
     ]
     return out
 
@@ -129,11 +131,16 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument('--episodes', type=int, default=1, help='episodes to fly')
     parser.add_argument('--observers', type=int, default=0,
                         help='lockstep: extra odom subscribers to wait for (monitors, tests)')
+    parser.add_argument('--busy-poll', type=float, default=0.005,
+                        help='lockstep: seconds the sim and policy nodes poll for the next '
+                             'message without sleeping (0: never; default %(default)s)')
     parser.add_argument('--timeout', type=float, default=0.0,
                         help='stop after this many wall seconds (0: no limit)')
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error('--episodes must be >= 1')
+    if args.busy_poll < 0:
+        parser.error('--busy-poll must be >= 0')
     return args
 
 
