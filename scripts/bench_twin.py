@@ -3,8 +3,10 @@
 
 Prints a markdown table of:
 - DDS round trip between two processes (the floor everything stands on);
-- lockstep: the full four-node loop (sim, LIDAR, policy) over one baseline episode on ``3d``,
-  steps/s and real-time factor (timed by the sim, from its first step to the last);
+- lockstep: the full four-node loop (sim, LIDAR, policy) over one episode on ``3d``, flown by
+  the baseline and by the shipped policy (with its config), each with the twin's default busy
+  polling and without (``--busy-poll 0``): steps/s and real-time factor (timed by the sim,
+  from its first step to the last);
 - realtime: ``--realtime-seconds`` at 100 Hz, the period's median and p99 deviation from
   10 ms (as the odometry arrives) and the count of steps flown on the failsafe;
 - inference latency of the baseline and of a PPO policy with the thesis network (median, p99
@@ -25,6 +27,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -94,19 +97,31 @@ def round_trip(node: Node, count: int) -> np.ndarray:
         stop(echo)
 
 
-def lockstep(node: Node) -> tuple[int, float]:
-    """Steps and steps/s of one baseline episode, from the sim's own clock of it in the
-    episode's end message: a per-step subscriber here would slow the loop it measures."""
-    ends: list[dict] = []
-    node.create_subscription(conv.DiagnosticStatus, common.EPISODE_END,
-                             lambda m: ends.append(conv.status_values(m)), common.EVENTS)
-    twin = start('-m', 'quad_sim.ros.twin', '--scenario', '3d', '--seed', '0')
+def lockstep(node: Node, ends: list[dict], *twin_args: str) -> tuple[int, float]:
+    """Steps and steps/s of one twin episode on ``3d`` (``ends``: filled by a subscriber to
+    ``episode/end``), from the sim's own clock of it in the episode's end message: a per-step
+    subscriber here would slow the loop it measures."""
+    ends.clear()
+    twin = start('-m', 'quad_sim.ros.twin', '--scenario', '3d', '--seed', '0', *twin_args)
     try:
         spin_until(node, lambda: twin.poll() is not None and ends, 600)
     finally:
         stop(twin)
     steps = int(ends[-1]['step'])
     return steps, steps / float(ends[-1]['wall_time_s'])
+
+
+def lockstep_loops() -> list[tuple[str, list[str]]]:
+    """The loops to time: the baseline (thesis config: a decision every step, nothing reads
+    the LIDAR) and the shipped policy with its config (it reads the LIDAR at its decisions),
+    each with the twin's default busy polling and without."""
+    loops = [('baseline', [])]
+    shipped = Path(__file__).resolve().parents[1] / 'policies' / 'default'
+    if (shipped / 'model.zip').is_file():
+        loops.append(('shipped policy', ['--controller', str(shipped / 'model.zip'),
+                                         '--config', str(shipped / 'sim.yaml')]))
+    return [(f'{name}{label}', args + extra) for name, args in loops
+            for label, extra in (('', []), (', --busy-poll 0', ['--busy-poll', '0']))]
 
 
 def realtime(node: Node, seconds: float) -> tuple[np.ndarray, int]:
@@ -168,10 +183,11 @@ def callback_costs(steps: int = 2000) -> dict[str, float]:
     """Median ms of each part of the lockstep nodes' per-step callbacks, called directly in
     this process (conversions, core, publishing to no subscriber; baseline controller; the
     vehicle hovers 10 m before a sphere, so every ray is cast against it). In the loop the
-    parts run in this order, those marked 'overlapped' while the LIDAR node scans: the sim
-    integrating and publishing the state, then scoring it (overlapped); the LIDAR node; the
-    policy node tracking the state (overlapped) and answering its scan."""
+    parts run in this order, those marked 'overlapped' beside the others on another core: the
+    sim integrating and publishing the state, then scoring it (overlapped); the LIDAR node's
+    scan of it (overlapped: the baseline reads none); the policy node answering the state."""
     from quad_sim.core.scenarios import BUILTIN
+    from quad_sim.ros import wire
     from quad_sim.ros.lidar_node import LidarNode
     from quad_sim.ros.policy_node import PolicyNode
     from quad_sim.ros.sim_node import SimNode
@@ -186,34 +202,27 @@ def callback_costs(steps: int = 2000) -> dict[str, float]:
     sim._on_start(conv.start_to_pose(layout.start_position, layout.start_yaw, stamp))
     lidar._on_obstacles(conv.spheres_to_markers(layout.centers, layout.radii, stamp))
     policy._on_path(conv.waypoints_to_path(layout.waypoints, stamp))
-    sent: dict[str, list] = {'odom': [], 'scan': []}
+    sent: list[tuple[bytes, float]] = []
+    publish = sim.odom_pub.publish
 
-    def keep(publisher, what):  # the next node answers the very message this one sent
-        publish = publisher.publish
-
-        def publish_and_keep(msg):
-            publish(msg)
-            sent[what].append((msg, time.perf_counter()))
-        publisher.publish = publish_and_keep
-
-    keep(sim.odom_pub, 'odom')
-    keep(lidar.pub, 'scan')
-    names = ('sim_node to odom', 'sim_node scoring (overlapped)', 'lidar_node',
-             'policy_node tracking (overlapped)', 'policy_node answering the scan')
+    def publish_and_keep(msg):  # the next nodes answer the very message the sim sent
+        publish(msg)
+        sent.append((msg, time.perf_counter()))
+    sim.odom_pub.publish = publish_and_keep
+    names = ('sim_node to odom', 'sim_node scoring (overlapped)',
+             'lidar_node scan (overlapped)', 'policy_node answering the state')
     times: dict[str, list[float]] = {name: [] for name in names}
     hover = conv.forces_to_command(np.full(4, sim.config.params.hover_force), stamp)
     for _ in range(steps):
         t0 = time.perf_counter()
         sim.step(conv.command_to_forces(hover))
         t2 = time.perf_counter()
-        odom, t1 = sent['odom'].pop()
-        lidar._on_odom(odom)
+        odom, t1 = sent.pop()
+        lidar.scan(*wire.read_odometry(odom)[::-1])
         t3 = time.perf_counter()
         policy._on_odom(odom)
         t4 = time.perf_counter()
-        policy._on_scan(sent['scan'].pop()[0])
-        t5 = time.perf_counter()
-        for name, dt in zip(names, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)):
+        for name, dt in zip(names, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
             times[name].append(dt)
     for node in (sim, lidar, policy):
         node.destroy_node()
@@ -232,7 +241,10 @@ def main() -> None:
     rclpy.init()
     node = Node('bench_twin')
     rtt = round_trip(node, 200 if args.quick else 1000)
-    steps, rate = lockstep(node)
+    ends: list[dict] = []
+    node.create_subscription(conv.DiagnosticStatus, common.EPISODE_END,
+                             lambda m: ends.append(conv.status_values(m)), common.EVENTS)
+    loops = [(name, *lockstep(node, ends, *args)) for name, args in lockstep_loops()]
     period, missed = realtime(node, seconds)
     costs = callback_costs()
     node.destroy_node()
@@ -244,8 +256,9 @@ def main() -> None:
     print('| measurement | value |\n|---|---|')
     print(f'| DDS round trip, 2 processes | median {np.median(rtt):.3f} ms, '
           f'p99 {np.percentile(rtt, 99):.3f} ms |')
-    print(f'| lockstep loop (sim, LIDAR, policy), baseline on 3d | {steps} steps at '
-          f'{rate:,.0f} steps/s = {rate * 0.01:.1f}x real time |')
+    for name, steps, rate in loops:
+        print(f'| lockstep loop (sim, LIDAR, policy), {name} on 3d | {steps} steps at '
+              f'{rate:,.0f} steps/s = {rate * 0.01:.1f}x real time |')
     print(f'| realtime 100 Hz over {seconds:.0f} s | period median {np.median(period):.2f} ms,'
           f' |deviation| p99 {np.percentile(dev, 99):.2f} ms, {missed} failsafe steps |')
     for name, lat in latency.items():
