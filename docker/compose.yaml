@@ -22,12 +22,13 @@ services:
   sim:
     <<: *node
     command: ros2 run quad_sim sim_node --ros-args -p mode:=lockstep -p odom_subscribers:=3
+      -p busy_poll:=0.005
   lidar:
     <<: *node
     command: ros2 run quad_sim lidar_node
   policy:
     <<: *node
-    command: ros2 run quad_sim policy_node --ros-args -p controller:=baseline
+    command: ros2 run quad_sim policy_node --ros-args -p controller:=baseline -p busy_poll:=0.005
 
 networks:
   twin: {}

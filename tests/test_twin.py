@@ -155,6 +155,9 @@ def test_bad_parameter_is_a_clear_error_at_start(procs):
     policy = procs.node('policy_node', 'torch_threads:=0')
     assert policy.wait(60) == 2
     assert 'torch_threads must be >= 1, got 0' in policy.stdout.read()
+    sim = procs.node('sim_node', 'busy_poll:=-0.001')
+    assert sim.wait(60) == 2
+    assert 'busy_poll must be >= 0, got -0.001' in sim.stdout.read()
 
 
 def test_policy_node_rejects_malformed_messages_and_keeps_answering(procs, watcher,

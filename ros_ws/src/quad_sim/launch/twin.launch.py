@@ -1,5 +1,5 @@
 """ros2 launch quad_sim twin.launch.py [scenario:=3d-obstacles] [seed:=0] [controller:=baseline]
-[mode:=lockstep] [config:=''] [record:='']
+[mode:=lockstep] [config:=''] [record:=''] [busy_poll:=0.005]
 
 The same graph as the `twin` executable, for a real ROS 2 install (launch is not on PyPI, so
 `twin` supervises the nodes where launch is missing). Parameters can also come from
@@ -19,6 +19,8 @@ def generate_launch_description() -> LaunchDescription:
     lockstep = PythonExpression(["'", arg('mode'), "' == 'lockstep'"])
     recording = PythonExpression(["'", arg('record'), "' != ''"])
     common = {'config': arg('config')}
+    # As the twin executable: in lockstep, sim and policy poll for their next message.
+    poll = {'busy_poll': PythonExpression([arg('busy_poll'), ' if ', lockstep, ' else 0.0'])}
     return LaunchDescription([
         DeclareLaunchArgument('scenario', default_value='3d-obstacles'),
         DeclareLaunchArgument('seed', default_value='0'),
@@ -26,14 +28,15 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('mode', default_value='lockstep'),
         DeclareLaunchArgument('config', default_value=''),
         DeclareLaunchArgument('record', default_value=''),
+        DeclareLaunchArgument('busy_poll', default_value='0.005'),
         Node(package='quad_sim', executable='recorder_node', condition=IfCondition(recording),
              parameters=[{'output': arg('record'), 'use_sim_time': lockstep}]),
         Node(package='quad_sim', executable='path_node',
              parameters=[{'scenario': arg('scenario'), 'seed': arg('seed')}]),
         Node(package='quad_sim', executable='sim_node',
-             parameters=[{**common, 'mode': arg('mode'),
+             parameters=[{**common, **poll, 'mode': arg('mode'),
                           'odom_subscribers': PythonExpression(['2 + int(', recording, ')'])}]),
         Node(package='quad_sim', executable='lidar_node', parameters=[common]),
         Node(package='quad_sim', executable='policy_node',
-             parameters=[{**common, 'controller': arg('controller')}]),
+             parameters=[{**common, **poll, 'controller': arg('controller')}]),
     ])
