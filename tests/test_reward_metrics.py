@@ -76,11 +76,40 @@ def test_path_easing_scales_the_path_term_by_the_nearest_obstacle():
     assert near['total'][0] == pytest.approx(eased + 0.4 * near['collision'][0])
 
 
+def test_force_rate_term_weighs_the_squared_change_of_the_rotor_forces():
+    config = RewardConfig(force_rate_coef=0.5)
+    velocity = np.zeros((1, 3))
+    t = reward_terms(np.zeros(1), np.zeros(1), np.zeros((1, 3)), np.zeros((1, 15, 15)),
+                     np.zeros(1), velocity, np.zeros(1, bool), config, BETA, np.array([3.0]))
+    assert t['force_rate'][0] == pytest.approx(-1.5)
+    assert t['total'][0] == pytest.approx(0.4 * t['collision'][0] - 1.5)
+    assert terms()['force_rate'][0] == 0.0  # coefficient 0: the thesis reward
+
+
+def test_simulator_scores_the_force_change_from_the_last_step_and_from_hover_after_reset():
+    from quad_sim.core.config import SimConfig
+    from quad_sim.core.scenarios import BUILTIN
+    from quad_sim.core.simulator import BatchSimulator
+
+    config = SimConfig(reward=RewardConfig(force_rate_coef=0.5))
+    sim = BatchSimulator(1, config)
+    sim.reset([0], [BUILTIN['3d'].sample(np.random.default_rng(0))])
+    hover = np.full((1, 4), config.params.hover_force)
+    assert sim.step(hover).terms['force_rate'][0] == 0.0  # the start at rest is hover
+    pushed = hover + np.array([[1.0, 0.0, 0.0, -2.0]])
+    assert sim.step(pushed).terms['force_rate'][0] == pytest.approx(-0.5 * 5.0)
+    assert sim.step(pushed).terms['force_rate'][0] == 0.0
+    sim.reset([0], [BUILTIN['3d'].sample(np.random.default_rng(1))])
+    assert sim.step(pushed).terms['force_rate'][0] == pytest.approx(-0.5 * 5.0)
+
+
 def test_invalid_reward_config_is_rejected():
     with pytest.raises(ValueError, match='path_weight'):
         RewardConfig(path_weight=1.5)
     with pytest.raises(ValueError, match='speed_coef'):
         RewardConfig(speed_coef=-1.0)
+    with pytest.raises(ValueError, match='force_rate_coef'):
+        RewardConfig(force_rate_coef=-0.1)
     with pytest.raises(ValueError, match='speed_limit'):
         RewardConfig(speed_limit=0.0)
 

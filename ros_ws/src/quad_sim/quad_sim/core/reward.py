@@ -1,6 +1,6 @@
 """Reward and episode limits (thesis §3.5, Table 3.3; SPEC §7).
 
-Per step ``r = λ_e r_pf + r_s + (1 - λ) r_ca + r_prog + r_v`` with
+Per step ``r = λ_e r_pf + r_s + (1 - λ) r_ca + r_prog + r_v + r_f`` with
 
 - path following ``r_pf = c_pf (χ_e² + υ_e²)`` at the Δ = 3 m look-ahead (errors in [-1, 1]);
 - smoothness ``r_s = -Σ ω_i²`` over the body rates with ``|ω_i| > 4π`` rad/s;
@@ -13,6 +13,11 @@ Per step ``r = λ_e r_pf + r_s + (1 - λ) r_ca + r_prog + r_v`` with
   for progress also dodges obstacles at 15-25 m/s, and at that speed the 1 m safety radius is
   gone before it can turn (as a fine-tuning stage it did not help:
   policies/default/MODEL_CARD.md).
+
+- force rate ``r_f = -c_f Σ_k (F_k - F_k')²`` over the rotor forces against the previous
+  step's (N²): not in the thesis, 0 by default; a policy that turns its offsets the other way
+  at every decision hovers beside an obstacle until r_min ends the episode. It is a term of
+  the forces, not of the actions, so the twin's sim node, which gets forces, scores it alike;
 
 and, not in the thesis either (0 by default), a one-off ``crash_penalty`` on the step of a
 collision: with a reward that is negative at every step, ending early is otherwise cheap; and a
@@ -58,6 +63,9 @@ class RewardConfig:
     """c_v: weight of the squared speed above ``speed_limit`` (0 = thesis)."""
     speed_limit: float = 10.0
     """v_max of the speed term, m/s."""
+    force_rate_coef: float = 0.0
+    """c_f: weight of the squared change of the rotor forces from the previous step, 1/N²
+    (0 = thesis)."""
     crash_penalty: float = 0.0
     """Reward added once on the step of a collision (0 = thesis)."""
     floor_penalty: float = 0.0
@@ -81,11 +89,11 @@ class RewardConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
         if (self.max_steps < 1 or self.safety_radius < 0 or self.rate_threshold < 0
-                or self.speed_coef < 0):
+                or self.speed_coef < 0 or self.force_rate_coef < 0):
             raise ValueError(
-                'max_steps must be >= 1 and safety_radius, rate_threshold, speed_coef >= 0, got '
-                f'{self.max_steps}, {self.safety_radius}, {self.rate_threshold}, '
-                f'{self.speed_coef}'
+                'max_steps must be >= 1 and safety_radius, rate_threshold, speed_coef, '
+                f'force_rate_coef >= 0, got {self.max_steps}, {self.safety_radius}, '
+                f'{self.rate_threshold}, {self.speed_coef}, {self.force_rate_coef}'
             )
 
 
@@ -106,6 +114,7 @@ def reward_terms(
     collided: np.ndarray,
     config: RewardConfig,
     weights: np.ndarray,
+    force_change: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """The reward terms of N vehicles.
 
@@ -118,10 +127,13 @@ def reward_terms(
         collided (ndarray (N,) bool): the state is in collision (the crash penalty applies).
         config: weights.
         weights (ndarray (n_el, n_az)): β from :func:`ray_weights`.
+        force_change (ndarray (N,)): Σ_k (F_k - F_k')² against the previous step's rotor
+            forces, N² (None: no change).
 
     Returns:
         dict of (N,) arrays: ``path``, ``smooth``, ``collision``, ``progress``, ``speed``,
-        ``crash`` (the unweighted terms) and ``total`` (the weighted sum).
+        ``force_rate``, ``crash`` (the unweighted terms but ``force_rate``, which is
+        weighted) and ``total`` (the weighted sum).
     """
     r_pf = config.path_coef * (course_error**2 + elevation_error**2)
     r_s = -np.sum(np.where(np.abs(rates) > config.rate_threshold, rates * rates, 0.0), axis=-1)
@@ -137,12 +149,16 @@ def reward_terms(
         r_v = -config.speed_coef * excess * excess
     else:
         r_v = np.zeros_like(r_prog)
+    if config.force_rate_coef and force_change is not None:
+        r_f = -config.force_rate_coef * force_change
+    else:
+        r_f = np.zeros_like(r_prog)
     r_crash = np.where(collided, config.crash_penalty, 0.0)
     lam = config.path_weight
     if config.path_easing:  # the max over every ray is a cost the thesis reward need not pay
         lam_pf = lam * (1.0 - config.path_easing * closeness.max(axis=(-2, -1)))
     else:
         lam_pf = lam
-    total = lam_pf * r_pf + r_s + (1.0 - lam) * r_ca + r_prog + r_v + r_crash
+    total = lam_pf * r_pf + r_s + (1.0 - lam) * r_ca + r_prog + r_v + r_f + r_crash
     return {'path': r_pf, 'smooth': r_s, 'collision': r_ca, 'progress': r_prog, 'speed': r_v,
-            'crash': r_crash, 'total': total}
+            'force_rate': r_f, 'crash': r_crash, 'total': total}

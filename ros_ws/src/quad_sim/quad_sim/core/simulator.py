@@ -125,6 +125,10 @@ class BatchSimulator:
         self.navigation = np.zeros((n, nav_size), dtype=np.float32)
         self.closeness = np.zeros((n, 1, *config.lidar.shape), dtype=np.float32)
         self.action = np.zeros((n, 4), dtype=np.float32)
+        # The rotor forces of the last step (the force-rate term's reference): hover after
+        # a reset, as the vehicle starts at rest.
+        self.forces = np.full((n, 4), config.params.hover_force)
+        self._force_change = np.zeros(n)
         self.ranges = np.full((n, *config.lidar.shape), config.lidar.max_range, np.float32)
         self.path_end = np.zeros((n, 3))
         k = len(config.lookaheads)
@@ -174,6 +178,7 @@ class BatchSimulator:
         self.steps[rows] = 0
         self.total_reward[rows] = 0.0
         self.action[rows] = 0.0
+        self.forces[rows] = self.config.params.hover_force
         self._sense(rows)
 
     def _sense(self, rows: np.ndarray | slice) -> None:
@@ -245,6 +250,9 @@ class BatchSimulator:
             bad = np.flatnonzero(~np.isfinite(x).all(axis=1))
             raise FloatingPointError(f'non-finite state for vehicles {bad}')
         self.x = x
+        change = forces - self.forces
+        self._force_change = np.sum(change * change, axis=1)
+        self.forces = forces.copy()
         self._unevaluated = True
 
     def evaluate(self) -> StepResult:
@@ -267,6 +275,7 @@ class BatchSimulator:
             self.collided,
             cfg.reward,
             self._weights,
+            self._force_change,
         )
         reward = terms.pop('total')
         self.total_reward += reward
