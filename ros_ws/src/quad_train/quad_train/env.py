@@ -56,14 +56,16 @@ class QuadPathColavEnv(gym.Env):
       action held over the last decision (clipped), zeros after ``reset``.
 
     ## Rewards
-    ``r = λ r_pf + r_s + (1 - λ) r_ca + r_prog + r_v`` with λ = 0.6:
+    ``r = λ r_pf + r_s + (1 - λ) r_ca + r_prog + r_v + r_f`` with λ = 0.6:
 
     - ``r_pf = -6 (χ_e² + υ_e²)`` at Δ = 3 m: path following (``info['reward_path']``);
     - ``r_s = -Σ ω_i²`` over body rates above 4π rad/s: smoothness (``reward_smooth``);
     - ``r_ca``: closeness-weighted collision-avoidance penalty (``reward_collision``);
     - ``r_prog = c_prog Δs``: progress, 0 in the thesis config (``reward_progress``);
     - ``r_v = -c_v max(|v| - v_max, 0)²``: speed, 0 in the thesis config (``reward_speed``);
-    - a one-off crash penalty on collision, 0 in the thesis config (``reward_crash``).
+    - ``r_f = -c_f Σ_k (F_k - F_k')²``: change of the rotor forces from the previous step, 0
+      in the thesis config (``reward_force_rate``);
+    - a one-off crash penalty on collision, 0 in the thesis config (``reward_crash``);
     - a one-off penalty when the summed reward falls below r_min, 0 in the thesis config
       (``reward_floor``).
 
