@@ -110,7 +110,7 @@ def spin(node: Node, stop: threading.Event) -> None:
     without sleeping, yielding the core to anything else runnable at each turn. In lockstep
     the next message comes within a millisecond or two, and a thread that sleeps in between
     comes back to cold caches: on this 2-core VM each callback then costs 2-3x the CPU time
-    it takes in a loop that does not sleep, and polling sim and policy ran the loop ~1.4x
+    it takes in a loop that does not sleep, and polling sim and policy ran the loop 1.15-1.45x
     faster (scripts/bench_twin.py).
     """
     executor = EventsExecutor(context=node.context)
