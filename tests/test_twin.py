@@ -2,6 +2,7 @@
 
 import dataclasses
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -290,3 +291,34 @@ def test_missing_policy_file_stops_the_twin_naming_the_node(procs):
     assert twin.returncode == 1
     assert 'policy file not found: /nonexistent/model.zip' in out
     assert 'policy_node exited with code 2' in out
+
+
+def test_params_template_names_only_parameters_the_nodes_declare(tmp_path):
+    # rclpy ignores a parameter file's undeclared names: a typo in the template would
+    # silently leave the default in force.
+    import rclpy
+
+    from quad_sim.ros.lidar_node import LidarNode
+    from quad_sim.ros.path_node import PathNode
+    from quad_sim.ros.policy_node import PolicyNode
+    from quad_sim.ros.recorder_node import RecorderNode
+    from quad_sim.ros.sim_node import SimNode
+    from ros_harness import new_domain
+
+    template = yaml.safe_load(
+        (Path(__file__).parents[1] / 'ros_ws/src/quad_sim/config/twin.yaml').read_text())
+    rclpy.init(args=['--ros-args', '-p', f'output:={tmp_path / "bag"}'], domain_id=new_domain())
+    try:
+        nodes = {n.get_name(): n for n in (SimNode(), LidarNode(), PolicyNode(), PathNode(),
+                                           RecorderNode())}
+        assert set(template) == set(nodes)
+        for name, section in template.items():
+            declared = set(nodes[name]._parameters)
+            assert set(section['ros__parameters']) <= declared, name
+        for node in nodes.values():
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
