@@ -74,7 +74,7 @@ class PolicyNode(Node):
         if threads < 1:
             raise ValueError(f'parameter torch_threads must be >= 1, got {threads}')
         self.controller = load(name, self.config, threads)
-        self.reads_scan = name != 'baseline'
+        self.reads_scan = not isinstance(self.controller, BaselineController)
         trained = getattr(self.controller, 'sim_config', None)
         if trained is not None and not self.get_parameter('config').value:
             self.config = trained  # a policy flies the action space it was trained with
@@ -162,13 +162,13 @@ class PolicyNode(Node):
         except conv.MessageError as err:
             self.get_logger().error(f'rejected scan: {err}', throttle_duration_sec=1.0)
             return
+        _drop_before(self.scans, key)  # unpaired scans of earlier steps
         self._pair(key, self.scans, ranges)
 
     def _pair(self, key, store: dict, value: np.ndarray) -> None:
         store[key] = value
         if key in self.states and key in self.scans:
             self.answer(key, self.states.pop(key), self.scans.pop(key))
-        _drop_before(store, key)
 
     def answer(self, key, prepared: tuple[np.ndarray, np.ndarray, int],
                ranges: np.ndarray | None) -> None:
