@@ -18,7 +18,8 @@ def terms(chi=0.0, ups=0.0, rates=(0, 0, 0), closeness=None, ds=0.0, speed=0.0,
     c = np.zeros((1, 15, 15)) if closeness is None else closeness[None]
     velocity = np.array([[0.6 * speed, 0.0, -0.8 * speed]])  # |v| = speed
     return reward_terms(np.array([chi]), np.array([ups]), np.array([rates], float), c,
-                        np.array([ds]), velocity, np.array([collided]), config, BETA)
+                        np.array([ds]), velocity, np.array([collided]), config, BETA,
+                        np.zeros(1))
 
 
 def test_ray_weights_favour_ahead_and_level():
@@ -83,7 +84,9 @@ def test_force_rate_term_weighs_the_squared_change_of_the_rotor_forces():
                      np.zeros(1), velocity, np.zeros(1, bool), config, BETA, np.array([3.0]))
     assert t['force_rate'][0] == pytest.approx(-1.5)
     assert t['total'][0] == pytest.approx(0.4 * t['collision'][0] - 1.5)
-    assert terms()['force_rate'][0] == 0.0  # coefficient 0: the thesis reward
+    thesis = reward_terms(np.zeros(1), np.zeros(1), np.zeros((1, 3)), np.zeros((1, 15, 15)),
+                          np.zeros(1), velocity, np.zeros(1, bool), CFG, BETA, np.array([3.0]))
+    assert thesis['force_rate'][0] == 0.0  # coefficient 0: the thesis reward
 
 
 def test_simulator_scores_the_force_change_from_the_last_step_and_from_hover_after_reset():

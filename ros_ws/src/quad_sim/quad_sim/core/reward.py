@@ -114,7 +114,7 @@ def reward_terms(
     collided: np.ndarray,
     config: RewardConfig,
     weights: np.ndarray,
-    force_change: np.ndarray | None = None,
+    force_change: np.ndarray,
 ) -> dict[str, np.ndarray]:
     """The reward terms of N vehicles.
 
@@ -128,12 +128,12 @@ def reward_terms(
         config: weights.
         weights (ndarray (n_el, n_az)): β from :func:`ray_weights`.
         force_change (ndarray (N,)): Σ_k (F_k - F_k')² against the previous step's rotor
-            forces, N² (None: no change).
+            forces, N².
 
     Returns:
-        dict of (N,) arrays: ``path``, ``smooth``, ``collision``, ``progress``, ``speed``,
-        ``force_rate``, ``crash`` (the unweighted terms but ``force_rate``, which is
-        weighted) and ``total`` (the weighted sum).
+        dict of (N,) arrays: ``path``, ``smooth``, ``collision`` (before λ), ``progress``,
+        ``speed``, ``force_rate``, ``crash`` (each with its own coefficient) and ``total``
+        (the weighted sum).
     """
     r_pf = config.path_coef * (course_error**2 + elevation_error**2)
     r_s = -np.sum(np.where(np.abs(rates) > config.rate_threshold, rates * rates, 0.0), axis=-1)
@@ -149,10 +149,7 @@ def reward_terms(
         r_v = -config.speed_coef * excess * excess
     else:
         r_v = np.zeros_like(r_prog)
-    if config.force_rate_coef and force_change is not None:
-        r_f = -config.force_rate_coef * force_change
-    else:
-        r_f = np.zeros_like(r_prog)
+    r_f = -config.force_rate_coef * force_change
     r_crash = np.where(collided, config.crash_penalty, 0.0)
     lam = config.path_weight
     if config.path_easing:  # the max over every ray is a cost the thesis reward need not pay
