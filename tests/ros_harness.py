@@ -11,6 +11,8 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import rclpy
 from rclpy.context import Context
@@ -24,6 +26,17 @@ _DOMAINS = itertools.count(10 + os.getpid() % 40)
 def new_domain() -> int:
     """A ROS domain id for one test (distinct within a run and across parallel runs)."""
     return next(_DOMAINS) % 100 + 1
+
+
+@contextmanager
+def nodes_in_process(*ros_args: str) -> Iterator[None]:
+    """rclpy's default context on a private domain, with ``--ros-args ros_args``, for the
+    twin's nodes built in this process (their callbacks called directly); shut down after."""
+    rclpy.init(args=['--ros-args', *ros_args], domain_id=new_domain())
+    try:
+        yield
+    finally:
+        rclpy.try_shutdown()
 
 
 def env_for(domain: int) -> dict[str, str]:

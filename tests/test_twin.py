@@ -20,6 +20,7 @@ from quad_train.train import train
 from ros_harness import Processes
 from ros_harness import Watcher
 from ros_harness import new_domain
+from ros_harness import nodes_in_process
 
 
 @pytest.fixture
@@ -209,16 +210,12 @@ def test_policy_node_decides_a_step_once_when_its_state_comes_again(tiny_policy)
     # In lockstep the sim re-sends a state every 0.5 s, also while its first copy is being
     # answered; the LIDAR node scans the copy too, and that late scan must not decide the
     # step again once the next state has come (the node would fly another held action).
-    import rclpy
-
     from quad_sim.core import lidar
     from quad_sim.core.dynamics import QuadState
     from quad_sim.ros import wire
     from quad_sim.ros.policy_node import PolicyNode
-    from ros_harness import new_domain
 
-    rclpy.init(args=['--ros-args', '-p', f'controller:={tiny_policy}'], domain_id=new_domain())
-    try:
+    with nodes_in_process('-p', f'controller:={tiny_policy}'):
         node = PolicyNode()
         sent = []
         node.pub.publish = lambda data: sent.append(common.tick(wire.read_command(data)[0],
@@ -249,8 +246,6 @@ def test_policy_node_decides_a_step_once_when_its_state_comes_again(tiny_policy)
         assert sent == list(range(12))
         assert np.array_equal(node.action, decided)
         node.destroy_node()
-    finally:
-        rclpy.try_shutdown()
 
 
 def test_lidar_node_scans_the_decisions_and_any_state_sent_again(tmp_path, procs, watcher):
@@ -296,19 +291,15 @@ def test_missing_policy_file_stops_the_twin_naming_the_node(procs):
 def test_params_template_names_only_parameters_the_nodes_declare(tmp_path):
     # rclpy ignores a parameter file's undeclared names: a typo in the template would
     # silently leave the default in force.
-    import rclpy
-
     from quad_sim.ros.lidar_node import LidarNode
     from quad_sim.ros.path_node import PathNode
     from quad_sim.ros.policy_node import PolicyNode
     from quad_sim.ros.recorder_node import RecorderNode
     from quad_sim.ros.sim_node import SimNode
-    from ros_harness import new_domain
 
     template = yaml.safe_load(
         (Path(__file__).parents[1] / 'ros_ws/src/quad_sim/config/twin.yaml').read_text())
-    rclpy.init(args=['--ros-args', '-p', f'output:={tmp_path / "bag"}'], domain_id=new_domain())
-    try:
+    with nodes_in_process('-p', f'output:={tmp_path / "bag"}'):
         nodes = {n.get_name(): n for n in (SimNode(), LidarNode(), PolicyNode(), PathNode(),
                                            RecorderNode())}
         assert set(template) == set(nodes)
@@ -320,5 +311,3 @@ def test_params_template_names_only_parameters_the_nodes_declare(tmp_path):
             if close is not None:
                 close()
             node.destroy_node()
-    finally:
-        rclpy.try_shutdown()
