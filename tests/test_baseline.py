@@ -121,6 +121,37 @@ def test_velocity_command_zero_is_the_baseline_and_offsets_turn_the_velocity():
         VelocityCommand(min_speed=7.0, max_speed=6.0)
 
 
+def test_velocity_command_lookahead_moves_the_line_of_sight():
+    from quad_sim.core.control import VelocityCommand
+
+    # At rest, level, facing north on a path north: 4 m right of it and 2 m below, the line
+    # of sight of look-ahead Δ is χ_d = atan2(-4, Δ), υ_d = atan2(2, |(4, Δ)|) (SPEC §4), and
+    # the observation holds the errors at Δ = 3 m: χ_e = -χ_d / π (the course is 0).
+    def nav_at(delta):
+        nav = np.zeros((1, 17))
+        nav[0, 15], nav[0, 16] = 4.0, 2.0
+        nav[0, 11] = -np.arctan2(-4.0, delta) / np.pi
+        nav[0, 12] = -np.arctan2(2.0, np.hypot(4.0, delta)) / np.pi
+        return nav
+
+    action = np.array([[0.3, 0.2, -0.1, 0.0]])
+    ten = BaselineController(P, action='velocity_command',
+                             velocity_command=VelocityCommand(lookahead=10.0))
+    # Seen at Δ = 3 m and moved to 10 m, it asks for what the baseline's own Δ asks for when
+    # its errors say the line of sight is that of 10 m.
+    assert ten.velocity_forces(action, nav_at(3.0)) == pytest.approx(
+        BaselineController(P, action='velocity_command').velocity_forces(action, nav_at(10.0)),
+        abs=1e-12)
+    # Δ given as the baseline's own is the same bits as leaving it out.
+    three = BaselineController(P, action='velocity_command',
+                               velocity_command=VelocityCommand(lookahead=3.0))
+    assert np.array_equal(three.velocity_forces(action, nav_at(3.0)),
+                          BaselineController(P, action='velocity_command').velocity_forces(
+                              action, nav_at(3.0)))
+    with pytest.raises(ValueError, match='lookahead'):
+        VelocityCommand(lookahead=0.0)
+
+
 @pytest.mark.expensive
 def test_baseline_flies_3d_through_the_velocity_command_action():
     from quad_sim.core.config import SimConfig

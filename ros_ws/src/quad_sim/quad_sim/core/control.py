@@ -16,6 +16,7 @@ obstacles: it is the path-following reference.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
@@ -95,12 +96,20 @@ class VelocityCommand:
     """Elevation offset at |a[2]| = 1, rad (the sum is clipped to ±90°)."""
     max_heading_offset: float = 0.5 * np.pi
     """Heading offset from the course at |a[3]| = 1, rad."""
+    lookahead: float | None = None
+    """Look-ahead Δ of the line of sight that the offsets turn, m; None: the baseline's
+    (:attr:`BaselineGains.lookahead`). Beside an obstacle on the path, the line of sight of a
+    short look-ahead points back across the path, into the obstacle (at 11 m off the path,
+    75° off the path's direction with Δ = 3 m, 48° with 10 m), so a policy must hold a large
+    offset all the way round; a longer one leaves more of the speed along the path."""
 
     def __post_init__(self) -> None:
         for name in ('max_speed', 'min_speed', 'max_course_offset', 'max_elevation_offset',
                      'max_heading_offset'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
+        if self.lookahead is not None and not self.lookahead > 0:
+            raise ValueError(f'lookahead must be > 0 (or None), got {self.lookahead}')
         if self.min_speed > self.max_speed:
             raise ValueError(f'min_speed {self.min_speed} is above max_speed {self.max_speed}')
 
@@ -204,6 +213,8 @@ class BaselineController:
         tag = f'{gains.lookahead:g}'
         self._chi = NAVIGATION_INDEX[f'chi_e_{tag}']
         self._ups = NAVIGATION_INDEX[f'upsilon_e_{tag}']
+        self._track = (NAVIGATION_INDEX['cross_track_error'],
+                       NAVIGATION_INDEX['vertical_track_error'])
 
     @classmethod
     def for_config(cls, config, gains: BaselineGains = BaselineGains()) -> BaselineController:
@@ -216,7 +227,8 @@ class BaselineController:
         """Collective body z force (N,) (negative lifts) and body-rate targets (N, 3) for
         navigation observations (N, 17): cruise along the line of sight, facing it."""
         nav = np.asarray(navigation, dtype=float)
-        return self._fly(nav, np.full(len(nav), self.gains.cruise_speed), np.zeros((len(nav), 3)))
+        return self._fly(nav, np.full(len(nav), self.gains.cruise_speed), np.zeros((len(nav), 3)),
+                         self.gains.lookahead)
 
     def velocity_forces(self, action: np.ndarray, navigation: np.ndarray) -> np.ndarray:
         """Rotor forces (N, 4) for ``velocity_command`` actions (N, 4) (scaled by
@@ -227,17 +239,19 @@ class BaselineController:
         offsets = action[:, 1:] * np.array([c.max_course_offset, c.max_elevation_offset,
                                             c.max_heading_offset])
         nav = np.asarray(navigation, dtype=float)
-        return self._rotor_forces(nav, *self._fly(nav, speed, offsets))
+        lookahead = self.gains.lookahead if c.lookahead is None else c.lookahead
+        return self._rotor_forces(nav, *self._fly(nav, speed, offsets, lookahead))
 
-    def _fly(self, nav: np.ndarray, speed: np.ndarray,
-             offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _fly(self, nav: np.ndarray, speed: np.ndarray, offsets: np.ndarray,
+             lookahead: float) -> tuple[np.ndarray, np.ndarray]:
         """Collective force and rate targets that fly ``speed`` (N,) along the line of sight
-        turned by course, elevation and heading ``offsets`` (N, 3) rad."""
+        of look-ahead ``lookahead`` (m) turned by course, elevation and heading ``offsets``
+        (N, 3) rad."""
         g, p = self.gains, self.params
         thrust, targets = np.empty(len(nav)), np.empty((len(nav), 3))
-        _fly_rows(nav, self._chi, self._ups, speed, offsets, g.velocity_gain, g.max_accel,
-                  np.tan(np.radians(g.max_tilt_deg)), g.attitude_gain, g.max_rate, p.mass,
-                  p.gravity, thrust, targets)
+        _fly_rows(nav, self._chi, self._ups, *self._track, g.lookahead, lookahead, speed,
+                  offsets, g.velocity_gain, g.max_accel, np.tan(np.radians(g.max_tilt_deg)),
+                  g.attitude_gain, g.max_rate, p.mass, p.gravity, thrust, targets)
         return thrust, targets
 
     def forces(self, navigation: np.ndarray) -> np.ndarray:
@@ -275,12 +289,14 @@ class BaselineController:
 
 
 @numba.njit(cache=True)
-def _fly_rows(nav, chi_index, ups_index, speed, offsets, velocity_gain, max_accel, max_tilt_tan,
-              attitude_gain, max_rate, mass, gravity, thrust, targets):
+def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, speed, offsets,
+              velocity_gain, max_accel, max_tilt_tan, attitude_gain, max_rate, mass, gravity,
+              thrust, targets):
     """The baseline's loops above the rate loop, one vehicle at a time (a few dozen NumPy
     calls on (N, 3) arrays cost ~0.3 ms for one vehicle): the line of sight from the
-    observation, ``χ_d = χ - π χ_e`` (exact at any speed, as χ_e is measured from χ), turned
-    by the offsets; the velocity loop, acceleration- and tilt-limited; the geometric attitude
+    observation, ``χ_d = χ - π χ_e`` (exact at any speed, as χ_e is measured from χ) at the
+    ``observed`` look-ahead, moved to ``lookahead`` (SPEC §4: χ_d = χ_p + atan2(-e, Δ),
+    υ_d = υ_p + atan2(h, |(e, Δ)|)) and turned by the offsets; the velocity loop, acceleration- and tilt-limited; the geometric attitude
     error ``e_R = ½ vee(R_dᵀ R - Rᵀ R_d)`` (Lee et al. 2010) of the attitude that gives that
     force facing the heading. Scalar code: NumPy's matrix products need SciPy in Numba."""
     rot = np.empty((3, 3))
@@ -292,9 +308,15 @@ def _fly_rows(nav, chi_index, ups_index, speed, offsets, velocity_gain, max_acce
         for i in range(3):
             v[i] = rot[i, 0] * nav[n, 0] + rot[i, 1] * nav[n, 1] + rot[i, 2] * nav[n, 2]
         course, elevation = azimuth_elevation(v[0], v[1], v[2])
-        chi = course - np.pi * nav[n, chi_index] + offsets[n, 0]
-        ups = min(max(elevation - np.pi * nav[n, ups_index] + offsets[n, 1], -0.5 * np.pi),
-                  0.5 * np.pi)
+        chi = course - np.pi * nav[n, chi_index]
+        ups = elevation - np.pi * nav[n, ups_index]
+        if lookahead != observed:  # else the same bits as before this option existed
+            e, h = nav[n, e_index], nav[n, h_index]
+            chi += math.atan2(-e, lookahead) - math.atan2(-e, observed)
+            ups += (math.atan2(h, math.hypot(e, lookahead))
+                    - math.atan2(h, math.hypot(e, observed)))
+        chi += offsets[n, 0]
+        ups = min(max(ups + offsets[n, 1], -0.5 * np.pi), 0.5 * np.pi)
         heading = chi + offsets[n, 2]
         wanted = (speed[n] * np.cos(ups) * np.cos(chi), speed[n] * np.cos(ups) * np.sin(chi),
                   -speed[n] * np.sin(ups))
