@@ -296,8 +296,9 @@ def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, 
     calls on (N, 3) arrays cost ~0.3 ms for one vehicle): the line of sight from the
     observation, ``χ_d = χ - π χ_e`` (exact at any speed, as χ_e is measured from χ) at the
     ``observed`` look-ahead, moved to ``lookahead`` (SPEC §4: χ_d = χ_p + atan2(-e, Δ),
-    υ_d = υ_p + atan2(h, |(e, Δ)|)) and turned by the offsets; the velocity loop, acceleration- and tilt-limited; the geometric attitude
-    error ``e_R = ½ vee(R_dᵀ R - Rᵀ R_d)`` (Lee et al. 2010) of the attitude that gives that
+    υ_d = υ_p + atan2(h, |(e, Δ)|)) and turned by the offsets; the velocity loop,
+    acceleration- and tilt-limited; the geometric attitude error
+    ``e_R = ½ vee(R_dᵀ R - Rᵀ R_d)`` (Lee et al. 2010) of the attitude that gives that
     force facing the heading. Scalar code: NumPy's matrix products need SciPy in Numba."""
     rot = np.empty((3, 3))
     desired = np.empty((3, 3))
