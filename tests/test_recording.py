@@ -48,7 +48,7 @@ def test_bag_has_rosbag2_metadata_v9(recorded):
     assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
     assert info['relative_file_paths'] == ['bag_0.mcap']
     topics = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
-    assert set(topics) >= {'/odom', '/scan', '/cmd/rotor_forces', '/path', '/obstacles',
+    assert set(topics) >= {'/odom', '/scan', '/cmd/action', '/path', '/obstacles',
                            '/episode/status', '/clock', '/start_pose'}
     odom = topics['/odom']
     assert odom['topic_metadata']['type'] == 'nav_msgs/msg/Odometry'

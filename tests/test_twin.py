@@ -83,16 +83,21 @@ def lockstep_positions(procs, watcher, scenario: str, seed: int, config_file, *a
     return np.array([states[k][:3] for k in sorted(states)])
 
 
-# The third flies collective thrust and body rates, each held for three steps: the policy
-# node must decide on the env's steps and hold in between.
-@pytest.mark.parametrize('scenario, seed, extra', [
-    ('3d', 3, ''), ('3d-obstacles', 1, ''),
-    ('3d', 3, 'action: rate_command\ndecision_interval: 3\n')])
+# The last two fly collective thrust and body rates, each held for three steps: the policy
+# node must decide on the env's steps and the held action fly in between, whether the sim
+# flies it (actions, once a decision) or the policy node (rotor forces, every step).
+RATE_3 = 'action: rate_command\ndecision_interval: 3\n'
+
+
+@pytest.mark.parametrize('scenario, seed, extra, command', [
+    ('3d', 3, '', 'action'), ('3d-obstacles', 1, '', 'action'),
+    ('3d', 3, RATE_3, 'action'), ('3d', 3, RATE_3, 'rotor_forces')])
 def test_lockstep_twin_flies_the_same_trajectory_as_the_gym_env(
-        tmp_path, procs, watcher, scenario, seed, extra):
+        tmp_path, procs, watcher, scenario, seed, extra, command):
     config_file = tmp_path / 'sim.yaml'
     config_file.write_text('reward: {max_steps: 300}\n' + extra)
-    twin_positions = lockstep_positions(procs, watcher, scenario, seed, config_file)
+    twin_positions = lockstep_positions(procs, watcher, scenario, seed, config_file,
+                                        '--command', command)
     config = SimConfig.from_yaml(config_file)
     expected = gym_positions(config, scenario, seed)
     assert len(twin_positions) == 301
@@ -133,9 +138,12 @@ def test_realtime_sim_keeps_stepping_and_survives_bad_commands(procs, watcher):
     procs.node('path_node', 'scenario:=3d', 'seed:=0')
     sim = procs.node('sim_node', 'mode:=realtime')
     watcher.spin_until(lambda: len(stamps) > 50, 60, 'realtime odometry')
+    bad_action = watcher.node.create_publisher(conv.JointState, common.ACTION, common.STREAM)
     for effort in ([1.0, 2.0], [float('nan')] * 4):
         msg = conv.JointState(effort=effort)
         bad.publish(msg)
+    # An action of another action space than the sim's config (thesis: rotor forces).
+    bad_action.publish(conv.action_to_message(np.zeros(4), 'velocity_command', conv.to_time(0)))
     count = len(stamps)
     watcher.spin_until(lambda: len(stamps) > count + 100, 30, 'odometry after bad commands')
     assert sim.poll() is None  # still up
@@ -145,6 +153,30 @@ def test_realtime_sim_keeps_stepping_and_survives_bad_commands(procs, watcher):
     sim.wait(20)
     log = sim.stdout.read()
     assert 'rejected command' in log and 'failsafe' in log
+    assert 'rejected action' in log and 'another action space' in log
+
+
+def test_realtime_sim_flies_the_held_action_between_decisions(tmp_path, procs, watcher):
+    # The policy node sends an action every 20 steps (0.2 s); between them the sim flies it
+    # through the velocity loops. Were an action stale after the command timeout alone
+    # (0.1 s), half the steps would be failsafe steps; were it not held, it would hover.
+    config_file = tmp_path / 'sim.yaml'
+    config_file.write_text('action: velocity_command\ndecision_interval: 20\n'
+                           'reward: {max_steps: 1000}\n')
+    statuses = []
+    watcher.node.create_subscription(
+        conv.DiagnosticStatus, common.STATUS,
+        lambda m: statuses.append(conv.status_values(m)), common.DEEP)
+    twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', '3d',
+                        '--mode', 'realtime', '--config', str(config_file), '--timeout', '60'])
+    watcher.spin_until(lambda: twin.poll() is not None, 80, 'the twin to finish')
+    assert twin.returncode == 0, twin.stdout.read()
+    assert 'velocity_command actions on cmd/action' in twin.stdout.read()
+    last = [s for s in statuses if int(s['step']) > 500]
+    assert len(last) > 400 and last[-1]['end_reason'] == 'time_limit'
+    # Failsafe steps while the nodes start are counted too; afterwards, a hiccup at most.
+    assert int(last[-1]['missed_commands']) - int(last[0]['missed_commands']) <= 5
+    assert float(last[-1]['progress']) > 0.1  # it flew along the path meanwhile
 
 
 def test_bad_parameter_is_a_clear_error_at_start(procs):
@@ -206,20 +238,26 @@ def test_policy_node_rejects_malformed_messages_and_keeps_answering(procs, watch
     assert 'rejected odometry' in log and 'rejected scan' in log
 
 
-def test_policy_node_decides_a_step_once_when_its_state_comes_again(tiny_policy):
+@pytest.mark.parametrize('command, answered', [('rotor_forces', list(range(12))),
+                                               ('action', [0, 10])])
+def test_policy_node_decides_a_step_once_when_its_state_comes_again(tiny_policy, command,
+                                                                    answered):
     # In lockstep the sim re-sends a state every 0.5 s, also while its first copy is being
     # answered; the LIDAR node scans the copy too, and that late scan must not decide the
     # step again once the next state has come (the node would fly another held action).
+    # Rotor forces answer every state; actions only the decisions' (every 10 steps).
     from quad_sim.core import lidar
     from quad_sim.core.dynamics import QuadState
     from quad_sim.ros import wire
     from quad_sim.ros.policy_node import PolicyNode
 
-    with nodes_in_process('-p', f'controller:={tiny_policy}'):
+    with nodes_in_process('-p', f'controller:={tiny_policy}', '-p', f'command:={command}'):
         node = PolicyNode()
+        space = node.config.action
         sent = []
-        node.pub.publish = lambda data: sent.append(common.tick(wire.read_command(data)[0],
-                                                                0.01))
+        node.pub.publish = lambda data: sent.append(common.tick(
+            (wire.read_command(data) if command == 'rotor_forces'
+             else wire.read_action(data, space))[0], 0.01))
         node._on_path(conv.waypoints_to_path(np.array([[0.0, 0, 0], [50, 0, 0], [100, 0, 0]]),
                                              conv.to_time(0)))
         x = QuadState.at_rest(np.zeros((1, 3))).x[0]
@@ -243,7 +281,7 @@ def test_policy_node_decides_a_step_once_when_its_state_comes_again(tiny_policy)
         odom(10)  # the re-sent copy of step 10...
         odom(11)  # ...the sim has its command and moves on...
         scan(10)  # ...and the copy's scan comes late
-        assert sent == list(range(12))
+        assert sent == answered
         assert np.array_equal(node.action, decided)
         node.destroy_node()
 

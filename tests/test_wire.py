@@ -11,6 +11,7 @@ from std_msgs.msg import Header
 from test_conversions import random_state
 
 from quad_sim.core import lidar
+from quad_sim.core.control import ACTION_FIELDS
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import wire
 
@@ -51,6 +52,21 @@ def test_command_bytes_are_rclpy_serialisation_and_read_back():
     other = conv.JointState(header=Header(stamp=TIME), position=[1.0],
                             effort=forces.tolist())  # no names, a position
     assert wire.read_command(serialize_message(other))[1] == pytest.approx(forces)
+
+
+@pytest.mark.parametrize('space', ['rotor_forces', 'rate_command', 'velocity_command'])
+def test_action_bytes_are_rclpy_serialisation_and_read_back(space):
+    action = np.array([0.25, -1.0, 0.5, 1.0])
+    data = wire.action(action, space, STAMP)
+    msg = conv.action_to_message(action, space, TIME)
+    assert_same(data, msg)
+    assert msg.name[0] == f'{space}/' + ACTION_FIELDS[space][0]
+    assert wire.read_action(data, space) == (STAMP, pytest.approx(action))
+    assert conv.message_to_action(msg, space) == pytest.approx(action)
+    # An action of another space is refused by name, whatever its values.
+    other = 'velocity_command' if space != 'velocity_command' else 'rate_command'
+    with pytest.raises(conv.MessageError, match=f'not those of {other}'):
+        wire.read_action(data, other)
 
 
 def test_cloud_bytes_are_rclpy_serialisation_and_read_back():
@@ -98,6 +114,13 @@ def test_malformed_bytes_are_message_errors():
         wire.read_command(serialize_message(conv.JointState(effort=[1.0, 2.0])))
     with pytest.raises(conv.MessageError, match='NaN'):
         wire.read_command(wire.command(np.array([0.0, np.inf, 0.0, 0.0]), STAMP))
+    with pytest.raises(conv.MessageError, match='NaN'):
+        wire.read_action(wire.action(np.array([0.0, np.nan, 0.0, 0.0]), 'rate_command', STAMP),
+                         'rate_command')
+    short = conv.action_to_message(np.zeros(4), 'rate_command', TIME)
+    short.effort = [0.0, 0.0]
+    with pytest.raises(conv.MessageError, match='4 values'):
+        wire.read_action(serialize_message(short), 'rate_command')
     cfg = lidar.LidarConfig()
     codec = wire.CloudCodec(cfg.shape)
     cloud = codec.cloud(np.ones(cfg.shape, np.float32), np.zeros((225, 3)), np.zeros(3), 25.0,

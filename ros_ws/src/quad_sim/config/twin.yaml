@@ -19,6 +19,7 @@ lidar_node:
 policy_node:
   ros__parameters:
     controller: baseline       # or default (the shipped policy) or a policy .zip
+    command: auto              # action (once per decision) or rotor_forces (every step)
     config: ''
     report_every: 1000
     torch_threads: 1           # a trained policy's; more only stall on a busy machine

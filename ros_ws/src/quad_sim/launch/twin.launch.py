@@ -1,5 +1,5 @@
 """ros2 launch quad_sim twin.launch.py [scenario:=3d-obstacles] [seed:=0] [controller:=baseline]
-[mode:=lockstep] [config:=''] [record:=''] [busy_poll:=0.005]
+[mode:=lockstep] [config:=''] [record:=''] [busy_poll:=0.005] [command:=auto]
 
 The same graph as the `twin` executable, for a real ROS 2 install (launch is not on PyPI, so
 `twin` supervises the nodes where launch is missing). Parameters can also come from
@@ -29,6 +29,7 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('config', default_value=''),
         DeclareLaunchArgument('record', default_value=''),
         DeclareLaunchArgument('busy_poll', default_value='0.005'),
+        DeclareLaunchArgument('command', default_value='auto'),
         Node(package='quad_sim', executable='recorder_node', condition=IfCondition(recording),
              parameters=[{'output': arg('record'), 'use_sim_time': lockstep}]),
         Node(package='quad_sim', executable='path_node',
@@ -38,5 +39,6 @@ def generate_launch_description() -> LaunchDescription:
                           'odom_subscribers': PythonExpression(['2 + int(', recording, ')'])}]),
         Node(package='quad_sim', executable='lidar_node', parameters=[common]),
         Node(package='quad_sim', executable='policy_node',
-             parameters=[{**common, **poll, 'controller': arg('controller')}]),
+             parameters=[{**common, **poll, 'controller': arg('controller'),
+                          'command': arg('command')}]),
     ])

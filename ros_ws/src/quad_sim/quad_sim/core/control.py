@@ -121,6 +121,13 @@ class VelocityCommand:
 ACTIONS = ('rotor_forces', 'rate_command', 'velocity_command')
 """The action spaces, as ``SimConfig.action`` names them."""
 
+ACTION_FIELDS: dict[str, tuple[str, str, str, str]] = {
+    'rotor_forces': ('rotor_1', 'rotor_2', 'rotor_3', 'rotor_4'),
+    'rate_command': ('collective', 'roll_rate', 'pitch_rate', 'yaw_rate'),
+    'velocity_command': ('speed', 'course_offset', 'elevation_offset', 'heading_offset'),
+}
+"""What the four values of each action space's action stand for, in order."""
+
 
 def _checked(action: np.ndarray) -> np.ndarray:
     """``action`` as (N, 4) floats in [-1, 1]; raises on a bad shape or NaN/inf."""

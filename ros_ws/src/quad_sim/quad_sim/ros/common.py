@@ -26,6 +26,7 @@ from quad_sim.core.config import SimConfig
 # Relative names, so a namespace or remapping moves the whole twin.
 ODOM = 'odom'
 COMMAND = 'cmd/rotor_forces'
+ACTION = 'cmd/action'
 SCAN = 'scan'
 PATH = 'path'
 OBSTACLES = 'obstacles'

@@ -7,6 +7,10 @@ in NED/FRD, and :mod:`quad_sim.core.frames` is the only place that converts.
 - ``cmd/rotor_forces``, sensor_msgs/JointState: ``effort`` = [F1..F4] in N with the model's
   sign (a rotor force acts along +z FRD, so *lift is negative*, hover -1.226 N), stamped with
   the stamp of the state it answers.
+- ``cmd/action``, sensor_msgs/JointState: the policy's action, ``name`` =
+  ``<action space>/<field>`` (:data:`~quad_sim.core.control.ACTION_FIELDS`), ``effort`` = the
+  four values in [-1, 1], stamped with the stamp of the decision's state; the sim node flies
+  it through the action space's inner loops (its own config's) until the next decision.
 - ``scan``, sensor_msgs/PointCloud2: organised 15 x 15 (rows elevation -90° to 90°, columns
   azimuth -168° to 168°), fields x, y, z (ENU ``map``) and range (m); no return: range +inf
   and x, y, z NaN (REP 117).
@@ -40,6 +44,7 @@ from visualization_msgs.msg import MarkerArray
 
 from quad_sim.core import dynamics
 from quad_sim.core import frames
+from quad_sim.core.control import ACTION_FIELDS
 
 WORLD_FRAME = 'map'
 BODY_FRAME = 'base_link'
@@ -136,6 +141,39 @@ def forces_of_effort(effort) -> np.ndarray:
     if effort.shape != (4,):
         raise MessageError(f'command must carry 4 rotor forces in effort, got {effort.size}')
     return _finite(effort, 'command')
+
+
+def action_names(space: str) -> list[str]:
+    """The joint names of an action of ``space`` (one of ``ACTION_FIELDS``)."""
+    return [f'{space}/{field}' for field in ACTION_FIELDS[space]]
+
+
+def action_to_message(action: np.ndarray, space: str, stamp: Time) -> JointState:
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = action_names(space)
+    msg.effort = [float(a) for a in np.asarray(action).reshape(4)]
+    return msg
+
+
+def message_to_action(msg: JointState, space: str) -> np.ndarray:
+    """The action (4,) of a ``cmd/action`` message for a node that flies ``space``."""
+    return action_of_joints(list(msg.name), msg.effort, space)
+
+
+def action_of_joints(names: list[str], effort, space: str) -> np.ndarray:
+    """The action (4,) of a ``cmd/action`` message's names and efforts; raises MessageError
+    on another action space's names (the sender flies another config), a wrong length or
+    NaN/inf."""
+    expected = action_names(space)
+    if names != expected:
+        raise MessageError(
+            f'action names {names} are not those of {space} {expected}: the policy flies '
+            'another action space than this node (give every node the same config)')
+    effort = np.asarray(effort, dtype=float)
+    if effort.shape != (4,):
+        raise MessageError(f'action must carry 4 values in effort, got {effort.size}')
+    return _finite(effort, 'action')
 
 
 # --- LIDAR -------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""policy_node: the observation from the messages, a controller, the rotor-force command.
+"""policy_node: the observation from the messages, a controller, the command.
 
 For every state (``odom``) it builds exactly the observation the Gymnasium env gives
 (:mod:`quad_sim.core.observation`, the same closest-point tracking), asks the controller
@@ -6,7 +6,14 @@ For every state (``odom``) it builds exactly the observation the Gymnasium env g
 every decision (``decision_interval`` steps, on the sim's grid: :func:`common.tick`; the action
 is held in between, as in the env; a config with ``observe_action`` shows the controller the
 previous decision's action, zeros on an episode's first, as the env does), and publishes the
-rotor forces for that state, stamped like it. It waits for the scan with the state's stamp
+command, stamped like the state it answers. ``command`` says which: ``action`` publishes the
+action once per decision on ``cmd/action`` (the sim node flies it through the action space's
+inner loops until the next decision, so in lockstep the loop goes round once per decision);
+``rotor_forces`` publishes on ``cmd/rotor_forces`` the forces of the held action at every
+state, for a simulator that takes rotor forces only; ``auto`` (the default) sends actions
+where the sim shares this node's config (the ``config`` parameter, which the twin and the
+launch file give every node) and rotor forces where the node flies a trained policy's own
+config, which the sim does not know. It waits for the scan with the state's stamp
 only where the controller reads one: a trained policy's decisions (and the first state it
 sees, if it joined mid-episode). The held action in between is flown from the state alone,
 and so is the baseline, which never looks at the LIDAR and does not subscribe to it: in
@@ -73,10 +80,17 @@ class PolicyNode(Node):
                                  "a trained policy's torch threads (>= 1)")
         if threads < 1:
             raise ValueError(f'parameter torch_threads must be >= 1, got {threads}')
+        command = common.check_choice(
+            'command', common.declare(
+                self, 'command', 'auto', "'action' (once per decision, on cmd/action), "
+                "'rotor_forces' (every step, on cmd/rotor_forces) or 'auto' (actions where "
+                "the config parameter is set or no trained config replaces it)"),
+            ('auto', 'action', 'rotor_forces'))
         self.controller = load(name, self.config, threads)
         self.reads_scan = not isinstance(self.controller, BaselineController)
         trained = getattr(self.controller, 'sim_config', None)
-        if trained is not None and not self.get_parameter('config').value:
+        own_config = trained is not None and not self.get_parameter('config').value
+        if own_config:
             self.config = trained  # a policy flies the action space it was trained with
         elif trained is not None:
             for field in ('action', 'decision_interval', 'observe_action'):
@@ -99,14 +113,21 @@ class PolicyNode(Node):
         self.action: np.ndarray | None = None  # of the current decision
         self.latency_ms: list[float] = []
         self.codec = wire.CloudCodec(self.config.lidar.shape)
-        self.pub = self.create_publisher(conv.JointState, common.COMMAND, common.STREAM)
+        self.sends_actions = command == 'action' or (command == 'auto' and not own_config)
+        self.pub = self.create_publisher(
+            conv.JointState, common.ACTION if self.sends_actions else common.COMMAND,
+            common.STREAM)
         self.create_subscription(conv.Path, common.PATH, self._on_path, common.LATCHED)
-        self.create_subscription(conv.Odometry, common.ODOM, self._on_odom, common.STREAM,
+        # Deep: with actions, the sim sends the states between two decisions in a burst, and
+        # the tracking must see every one of them.
+        self.create_subscription(conv.Odometry, common.ODOM, self._on_odom, common.DEEP,
                                  raw=True)
         if self.reads_scan:
             self.create_subscription(conv.PointCloud2, common.SCAN, self._on_scan,
                                      common.STREAM, raw=True)
-        self.get_logger().info(f'flying {name}')
+        self.get_logger().info(
+            f'flying {name}: ' + (f'{self.config.action} actions on {common.ACTION}'
+                                  if self.sends_actions else f'rotor forces on {common.COMMAND}'))
 
     def _on_path(self, msg: conv.Path) -> None:
         try:
@@ -178,12 +199,17 @@ class PolicyNode(Node):
             self.pub.publish(self.last[1])
             return
         x, nav, step = prepared
-        if self.decides(key) or self.action is None:
+        deciding = self.decides(key) or self.action is None
+        if deciding:
             held = _NO_ACTION if self.action is None or step == 0 else np.clip(
                 self.action, -1.0, 1.0).astype(np.float32)  # as the simulator keeps it
             self.action = self.decide(nav, ranges, held)
-        forces = actions_to_forces(self.action, x[None], nav, self.config)[0]
-        msg = wire.command(forces, key)
+        if self.sends_actions:
+            if not deciding:
+                return  # the sim flies the held action
+            msg = wire.action(self.action[0], self.config.action, key)
+        else:
+            msg = wire.command(actions_to_forces(self.action, x[None], nav, self.config)[0], key)
         self.last = (key, msg)
         self.pub.publish(msg)
         if self.busy_poll:

@@ -22,6 +22,7 @@ TWIN_TOPICS = {
     common.ODOM: 'nav_msgs/msg/Odometry',
     common.SCAN: 'sensor_msgs/msg/PointCloud2',
     common.COMMAND: 'sensor_msgs/msg/JointState',
+    common.ACTION: 'sensor_msgs/msg/JointState',
     common.STATUS: 'diagnostic_msgs/msg/DiagnosticStatus',
     '/clock': 'rosgraph_msgs/msg/Clock',
 }

@@ -7,7 +7,15 @@ state (and ``/clock``) first and scores it (reward, collision, episode end; then
 after, so that the LIDAR and policy nodes work on it meanwhile. ``/clock`` and the per-step
 status go out only while something subscribes to them; the episode's end always does.
 
-- ``lockstep``: step k runs only when the command stamped with step k's time arrives; the
+It flies either command it is sent, stamped with the stamp of the state it answers: rotor
+forces (``cmd/rotor_forces``, applied as they are) or a policy's action (``cmd/action``, of
+its config's action space), which it holds until the next decision and flies through that
+action space's inner loops (the baseline's velocity, attitude and rate loops for
+``velocity_command``) at every step, as the Gymnasium env does: an autopilot on board runs the
+fast loops, and the policy node only decides, every ``decision_interval`` steps.
+
+- ``lockstep``: step k runs only when the command stamped with step k's time arrives (with a
+  held action: at the decisions' steps only; the steps in between follow at once); the
   node publishes ``/clock``, so the others run on sim time. Until that command comes, the
   state is re-sent every ``resend_period`` s of wall time (a late subscriber or a lost match
   cannot stall the loop; nodes answer a repeated stamp with the same command), and so is the
@@ -22,7 +30,8 @@ status go out only while something subscribes to them; the episode's end always 
   each step instead of sleeping (:func:`common.spin`).
 - ``realtime``: a 100 Hz wall-clock timer steps with the latest command. A command older than
   ``command_timeout`` s triggers the failsafe: every rotor at hover force (-m g / 4), with a
-  throttled warning, until a fresh command arrives.
+  throttled warning, until a fresh command arrives (an action stays fresh a decision
+  period, ``decision_interval`` steps, longer: the next comes only then).
 
 Service ``reset`` (std_srvs/Trigger) restarts the episode from the current layout; a new
 layout (path_node's ``next_episode``) starts a new one by itself.
@@ -44,6 +53,7 @@ from std_srvs.srv import Trigger
 from quad_sim.core.scenarios import Scenario
 from quad_sim.core.simulator import BatchSimulator
 from quad_sim.core.simulator import EndReason
+from quad_sim.core.simulator import actions_to_forces
 from quad_sim.ros import common
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import wire
@@ -76,13 +86,16 @@ class SimNode(Node):
         self.running = False
         self.last_reward = 0.0
         self.end_reason = ''
-        self.command: np.ndarray | None = None
+        self.command: np.ndarray | None = None  # the latest rotor forces (realtime)
+        self.held: np.ndarray | None = None  # the latest action (1, 4); None: forces commands
         self.command_wall = -math.inf
+        self.action_period = self.config.decision_interval * self.dt
         self.missed = 0
         self.sends = 0
-        self.odom_pub = self.create_publisher(conv.Odometry, common.ODOM, common.STREAM)
+        # Deep: with a held action the steps between two decisions go out in a burst.
+        self.odom_pub = self.create_publisher(conv.Odometry, common.ODOM, common.DEEP)
         self.status_pub = self.create_publisher(conv.DiagnosticStatus, common.STATUS,
-                                                common.STREAM)
+                                                common.DEEP)
         self.end_pub = self.create_publisher(conv.DiagnosticStatus, common.EPISODE_END,
                                              common.EVENTS)
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', common.STREAM)
@@ -91,6 +104,8 @@ class SimNode(Node):
                                  common.LATCHED)
         self.create_subscription(conv.PoseStamped, common.START, self._on_start, common.LATCHED)
         self.create_subscription(conv.JointState, common.COMMAND, self._on_command,
+                                 common.STREAM, raw=True)
+        self.create_subscription(conv.JointState, common.ACTION, self._on_action,
                                  common.STREAM, raw=True)
         self.create_service(Trigger, common.RESET, self._on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -134,6 +149,7 @@ class SimNode(Node):
         unit = math.lcm(100, self.config.decision_interval)
         self.tick = -(-(self.tick + 100) // unit) * unit if self.episode else 0
         self.running = True
+        self.held = None  # the episode's first decision is still to come
         self.sends = 0  # of the current state
         self.first_step_wall: float | None = None  # monotonic time of the episode's first step
         self.end_reason = ''
@@ -188,10 +204,15 @@ class SimNode(Node):
         if ended:
             self.end_pub.publish(status)
 
-    def step(self, forces: np.ndarray) -> None:
+    def step(self, forces: np.ndarray | None) -> None:
+        """One step with rotor forces (4,), or None: those of the held action."""
         if self.sim.steps[0] == 0:
             self.first_step_wall = time.monotonic()
-        self.sim.integrate(forces[None, :])
+        if forces is None:
+            self.sim.integrate(actions_to_forces(self.held, self.sim.x, self.sim.navigation,
+                                                 self.config))
+        else:
+            self.sim.integrate(forces[None, :])
         self.tick += 1
         self.sends = 0
         # The new state goes out before the sim scores it: the LIDAR and policy nodes work
@@ -217,14 +238,33 @@ class SimNode(Node):
             self.get_logger().error(f'rejected command: {err}; keeping the last valid one',
                                     throttle_duration_sec=1.0)
             return
+        self._take(stamp, forces, None)
+
+    def _on_action(self, data: bytes) -> None:
+        try:
+            stamp, action = wire.read_action(data, self.config.action)
+        except conv.MessageError as err:
+            self.get_logger().error(f'rejected action: {err}; keeping the last valid command',
+                                    throttle_duration_sec=1.0)
+            return
+        # As the env keeps it (BatchSimulator.step_actions): clipped, float32 as a policy's.
+        self._take(stamp, None, np.clip(action, -1.0, 1.0).astype(np.float32)[None])
+
+    def _take(self, stamp, forces: np.ndarray | None, action: np.ndarray | None) -> None:
+        """A valid command: rotor forces, or else an action to hold."""
         if self.mode == 'realtime':
-            self.command, self.command_wall = forces, time.monotonic()
+            self.command, self.held, self.command_wall = forces, action, time.monotonic()
         elif self.running and stamp == conv.stamp_key(self.stamp):
             # The first state goes out twice, a re-send period apart, before the loop runs: a
             # subscriber we already see may not see us yet, and gets that time to match.
             if self.sim.steps[0] == 0 and self.sends < 2:
                 return
+            self.held = action
             self.step(forces)
+            # The held action flies on, without waiting, up to the next decision's state.
+            while (self.running and self.held is not None
+                   and self.tick % self.config.decision_interval):
+                self.step(None)
 
     def _resend(self) -> None:
         # Also after the end: a watcher that missed the final status still learns of it.
@@ -234,14 +274,19 @@ class SimNode(Node):
     def _realtime_step(self) -> None:
         if not self.running:
             return
-        fresh = time.monotonic() - self.command_wall <= self.command_timeout
+        age = time.monotonic() - self.command_wall
+        fresh = age <= self.command_timeout + (self.action_period if self.held is not None
+                                               else 0.0)
         if not fresh:
             self.missed += 1
             self.get_logger().warn(
                 f'no command for {self.command_timeout} s: failsafe hover forces '
                 f'({self.missed} steps so far)', throttle_duration_sec=1.0)
-        hover = np.full(4, self.config.params.hover_force)
-        self.step(self.command if fresh and self.command is not None else hover)
+        if fresh and self.held is not None:
+            self.step(None)
+        else:
+            hover = np.full(4, self.config.params.hover_force)
+            self.step(self.command if fresh and self.command is not None else hover)
 
 
 def main(args: list[str] | None = None) -> int:

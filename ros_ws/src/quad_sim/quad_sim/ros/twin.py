@@ -83,6 +83,7 @@ def children(args: argparse.Namespace) -> list[Child]:
             **poll, **config})),
         Child('lidar_node', node_argv('lidar_node', config)),
         Child('policy_node', node_argv('policy_node', {'controller': args.controller,
+                                                       'command': args.command,
                                                        **poll, **config})),
     ]
     return out
@@ -127,6 +128,11 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="'baseline', 'default' or a policy .zip")
     parser.add_argument('--mode', choices=common.MODES, default='lockstep')
     parser.add_argument('--config', default='', help='SimConfig YAML (default: thesis)')
+    parser.add_argument('--command', choices=('auto', 'action', 'rotor_forces'),
+                        default='auto',
+                        help="what the policy node sends: 'action' once per decision (the "
+                             "sim flies it), 'rotor_forces' every step, 'auto' actions "
+                             'unless a trained policy flies its own config (no --config)')
     parser.add_argument('--record', default='', help='record the run to this bag folder')
     parser.add_argument('--episodes', type=int, default=1, help='episodes to fly')
     parser.add_argument('--observers', type=int, default=0,

@@ -1,4 +1,5 @@
-"""The per-step messages as serialised CDR bytes: ``odom``, ``scan`` and ``cmd/rotor_forces``.
+"""The loop's messages as serialised CDR bytes: ``odom``, ``scan``, ``cmd/rotor_forces`` and
+``cmd/action``.
 
 rclpy converts every message between its C and its Python form field by field; for the three
 messages that go round the lockstep loop once a step that cost ~0.5 ms a step (a three-process
@@ -21,6 +22,7 @@ import struct
 import numpy as np
 from rclpy.serialization import serialize_message
 
+from quad_sim.core.control import ACTION_FIELDS
 from quad_sim.ros import conversions as conv
 from quad_sim.ros.conversions import MessageError
 
@@ -126,44 +128,64 @@ def read_odometry(data: bytes) -> tuple[tuple[int, int], np.ndarray]:
     return stamp, conv.state_of_enu(values[_STATE_ORDER])
 
 
-# --- cmd/rotor_forces ---------------------------------------------------------------------
+# --- cmd/rotor_forces and cmd/action ------------------------------------------------------
 
-def _to_effort(r: Reader) -> tuple[int, int]:
-    """Reads a JointState up to its effort sequence; returns the stamp."""
+def _to_effort(r: Reader) -> tuple[tuple[int, int], list[str]]:
+    """Reads a JointState up to its effort sequence; returns the stamp and the names."""
     stamp = r.stamp()
-    for _ in range(r.u32()):
-        r.string()  # name
+    names = [r.string() for _ in range(r.u32())]
     r.f64_sequence()  # position
     r.f64_sequence()  # velocity
-    return stamp
+    return stamp, names
 
 
-def _effort_offset(r: Reader) -> int:
-    """Where a JointState's efforts begin."""
-    _to_effort(r)
-    r.u32()  # their count
-    return r.align(8)
+class _Joints:
+    """A JointState of four efforts serialised once (its names never change), into which
+    :meth:`pack` writes a stamp and the efforts."""
+
+    def __init__(self, template: conv.JointState) -> None:
+        self.template = serialize_message(template)
+        r = Reader(self.template, 'command')
+        _to_effort(r)
+        r.u32()  # their count
+        self.effort = r.align(8)
+
+    def pack(self, values: np.ndarray, stamp: tuple[int, int]) -> bytes:
+        buf = bytearray(self.template)
+        struct.pack_into('<iI', buf, 4, *stamp)
+        buf[self.effort:self.effort + 32] = np.asarray(values, dtype='<f8').reshape(4).tobytes()
+        return bytes(buf)
 
 
-_COMMAND = serialize_message(conv.forces_to_command(np.zeros(4), conv.to_time(0.0)))
-_COMMAND_EFFORT = _effort_offset(Reader(_COMMAND, 'command'))
+_COMMAND = _Joints(conv.forces_to_command(np.zeros(4), conv.to_time(0.0)))
+_ACTIONS = {space: _Joints(conv.action_to_message(np.zeros(4), space, conv.to_time(0.0)))
+            for space in ACTION_FIELDS}
 
 
 def command(forces: np.ndarray, stamp: tuple[int, int]) -> bytes:
     """Serialised sensor_msgs/JointState carrying rotor forces (4,), stamped (sec, nanosec)."""
-    buf = bytearray(_COMMAND)
-    struct.pack_into('<iI', buf, 4, *stamp)
-    buf[_COMMAND_EFFORT:_COMMAND_EFFORT + 32] = (
-        np.asarray(forces, dtype='<f8').reshape(4).tobytes())
-    return bytes(buf)
+    return _COMMAND.pack(forces, stamp)
 
 
 def read_command(data: bytes) -> tuple[tuple[int, int], np.ndarray]:
     """Stamp and rotor forces (4,) of a serialised command; MessageError as
     :func:`conversions.command_to_forces`."""
     r = Reader(data, 'command')
-    stamp = _to_effort(r)
+    stamp, _ = _to_effort(r)
     return stamp, conv.forces_of_effort(r.f64_sequence())
+
+
+def action(values: np.ndarray, space: str, stamp: tuple[int, int]) -> bytes:
+    """Serialised ``cmd/action`` (sensor_msgs/JointState) of an action (4,) of ``space``."""
+    return _ACTIONS[space].pack(values, stamp)
+
+
+def read_action(data: bytes, space: str) -> tuple[tuple[int, int], np.ndarray]:
+    """Stamp and action (4,) of a serialised ``cmd/action`` for a node that flies ``space``;
+    MessageError as :func:`conversions.action_of_joints`."""
+    r = Reader(data, 'action')
+    stamp, names = _to_effort(r)
+    return stamp, conv.action_of_joints(names, r.f64_sequence(), space)
 
 
 # --- scan ---------------------------------------------------------------------------------
