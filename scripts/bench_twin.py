@@ -4,9 +4,10 @@
 Prints a markdown table of:
 - DDS round trip between two processes (the floor everything stands on);
 - lockstep: the full four-node loop (sim, LIDAR, policy) over one episode on ``3d``, flown by
-  the baseline and by the shipped policy (with its config), each with the twin's default busy
-  polling and without (``--busy-poll 0``): steps/s and real-time factor (timed by the sim,
-  from its first step to the last);
+  the baseline and by the shipped policy (with its config), with the twin's defaults and
+  without busy polling (``--busy-poll 0``), and the shipped policy sending rotor forces every
+  step instead of its action every decision (``--command rotor_forces``): steps/s and
+  real-time factor (timed by the sim, from its first step to the last);
 - realtime: ``--realtime-seconds`` at 100 Hz, the period's median and p99 deviation from
   10 ms (as the odometry arrives) and the count of steps flown on the failsafe;
 - inference latency of the baseline and of a PPO policy with the thesis network (median, p99
@@ -113,15 +114,22 @@ def lockstep(node: Node, ends: list[dict], *twin_args: str) -> tuple[int, float]
 
 def lockstep_loops() -> list[tuple[str, list[str]]]:
     """The loops to time: the baseline (thesis config: a decision every step, nothing reads
-    the LIDAR) and the shipped policy with its config (it reads the LIDAR at its decisions),
-    each with the twin's default busy polling and without."""
+    the LIDAR) and the shipped policy with its config (it reads the LIDAR at its decisions,
+    every 10 steps), with the twin's defaults (actions, which the sim flies between the
+    decisions; busy polling); then without busy polling (``--busy-poll 0``), and the shipped
+    policy sending rotor forces every step (``--command rotor_forces``)."""
     loops = [('baseline', [])]
     shipped = Path(__file__).resolve().parents[1] / 'policies' / 'default'
     if (shipped / 'model.zip').is_file():
         loops.append(('shipped policy', ['--controller', str(shipped / 'model.zip'),
                                          '--config', str(shipped / 'sim.yaml')]))
-    return [(f'{name}{label}', args + extra) for name, args in loops
-            for label, extra in (('', []), (', --busy-poll 0', ['--busy-poll', '0']))]
+    variants = [('', []), (', --busy-poll 0', ['--busy-poll', '0'])]
+    out = [(f'{name}{label}', args + extra) for label, extra in variants
+           for name, args in loops]
+    if len(loops) > 1:
+        out.append(('shipped policy, --command rotor_forces',
+                    loops[1][1] + ['--command', 'rotor_forces']))
+    return out
 
 
 def realtime(node: Node, seconds: float) -> tuple[np.ndarray, int]:
