@@ -35,6 +35,17 @@ def test_odometry_bytes_are_rclpy_serialisation_and_read_back(seed):
     assert np.array_equal(back, conv.odometry_to_state(deserialize_message(data, conv.Odometry)))
 
 
+def test_stamp_reads_from_every_stamped_message_alone():
+    cfg = lidar.LidarConfig()
+    cloud = wire.CloudCodec(cfg.shape).cloud(np.ones(cfg.shape, np.float32), np.zeros((225, 3)),
+                                            np.zeros(3), 25.0, STAMP)
+    for data in (wire.odometry(random_state(), STAMP), wire.command(np.zeros(4), STAMP),
+                 wire.action(np.zeros(4), 'velocity_command', STAMP), cloud):
+        assert wire.read_stamp(data) == STAMP
+    with pytest.raises(conv.MessageError, match='ends early'):
+        wire.read_stamp(wire.odometry(random_state(), STAMP)[:6])
+
+
 def test_odometry_of_another_publisher_reads_whatever_its_frame_names():
     # Other string lengths move every later field (CDR aligns doubles to 8).
     for frame, child in (('', ''), ('w', 'odom_frame_of_a_robot'), ('world_enu', 'b')):

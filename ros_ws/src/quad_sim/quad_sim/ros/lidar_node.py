@@ -55,13 +55,17 @@ class LidarNode(Node):
         if not self.pub.get_subscription_count():
             return
         try:
+            # The stamp alone first: between decisions (in a burst of states, when the sim
+            # flies a held action) that is all this node reads.
+            stamp = wire.read_stamp(data)
+            again, self.last = stamp == self.last, stamp
+            if not again and common.tick(stamp, self.step_size) % self.interval:
+                return
             stamp, x = wire.read_odometry(data)
         except conv.MessageError as err:
             self.get_logger().error(f'rejected odometry: {err}', throttle_duration_sec=1.0)
             return
-        again, self.last = stamp == self.last, stamp
-        if again or common.tick(stamp, self.step_size) % self.interval == 0:
-            self.pub.publish(self.scan(x, stamp))
+        self.pub.publish(self.scan(x, stamp))
 
     def scan(self, x: np.ndarray, stamp: tuple[int, int]) -> bytes:
         """The serialised scan cloud of state ``x`` (13,), stamped (sec, nanosec)."""

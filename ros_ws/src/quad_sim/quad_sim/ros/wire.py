@@ -120,6 +120,13 @@ def odometry(x: np.ndarray, stamp: tuple[int, int]) -> bytes:
     return bytes(buf)
 
 
+def read_stamp(data: bytes) -> tuple[int, int]:
+    """The header stamp (sec, nanosec) of any serialised message that starts with a
+    std_msgs/Header (Odometry, JointState, PointCloud2), the rest unread."""
+    r = Reader(data, 'message')
+    return r.i32(), r.u32()
+
+
 def read_odometry(data: bytes) -> tuple[tuple[int, int], np.ndarray]:
     """Stamp (sec, nanosec) and packed NED/FRD state (13,) of a serialised Odometry."""
     stamp, pose, twist = _odometry_layout(Reader(data, 'odometry'))
