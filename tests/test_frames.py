@@ -30,6 +30,9 @@ def test_rotate_matches_matrix(euler):
     q = frames.euler_to_quat(euler)
     by_matrix = np.einsum('nij,nj->ni', frames.quat_to_matrix(q), v)
     assert frames.rotate(q, v) == pytest.approx(by_matrix)
+    # Small batches go row by row in floats (50 > ROWS_MAX goes through NumPy): the same bits.
+    for n in (1, 3, frames.ROWS_MAX):
+        assert np.array_equal(frames.rotate(q[:n], v[:n]), frames.rotate(q, v)[:n])
 
 
 def test_ned_enu_round_trip():

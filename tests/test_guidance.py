@@ -91,3 +91,26 @@ def test_tracking_per_path_shared_path_and_seeded_step_agree():
     # A shared path tracks any number of vehicles.
     shared = guidance.track(QPMI(paths[0]), moved, vel, first.s)
     assert shared.s.shape == (3,) and np.all(np.isfinite(shared.course_error))
+
+
+def test_navigation_vector_puts_each_value_where_its_name_says():
+    from quad_sim.core.guidance import Tracking
+    from quad_sim.core.observation import NAVIGATION_INDEX
+    from quad_sim.core.observation import navigation
+
+    n, k = 2, 3
+    nu = np.arange(12.0).reshape(n, 6)
+    euler = 100 + np.arange(6.0).reshape(n, 3)
+    course, elevation = 0.1 * np.arange(6.0).reshape(n, k), -0.1 * np.arange(6.0).reshape(n, k)
+    tr = Tracking(np.zeros(n), np.zeros(n), np.zeros(n), np.array([7.0, 8.0]),
+                  np.array([-7.0, -8.0]), course, elevation, np.zeros(n), np.zeros(n),
+                  np.zeros((n, 3)), np.zeros((n, 3)))
+    nav = navigation(nu, euler, tr)
+    assert nav.dtype == np.float32 and nav.shape == (n, len(NAVIGATION_INDEX))
+    i = NAVIGATION_INDEX
+    assert np.array_equal(nav[:, [i['u'], i['r']]], nu[:, [0, 5]].astype(np.float32))
+    assert np.array_equal(nav[:, i['yaw']], euler[:, 2].astype(np.float32))
+    assert np.array_equal(nav[:, i['chi_e_3']], course[:, 1].astype(np.float32))
+    assert np.array_equal(nav[:, i['upsilon_e_5']], elevation[:, 2].astype(np.float32))
+    assert nav[:, i['cross_track_error']].tolist() == [7.0, 8.0]
+    assert nav[:, i['vertical_track_error']].tolist() == [-7.0, -8.0]

@@ -122,9 +122,25 @@ def euler_rate_matrix(roll: np.ndarray, pitch: np.ndarray) -> np.ndarray:
     )
 
 
+ROWS_MAX = 16
+"""Batches (N, ...) up to this size are rotated row by row in Python floats: for one vehicle
+(the twin's nodes, the single env) ~5 against ~45 us, the same bits (IEEE arithmetic, in the
+same order as the NumPy expression)."""
+
+
+def _rotate_row(w, x, y, z, v0, v1, v2):
+    """``v + w t + u × t`` with ``t = 2 u × v``, ``u = (x, y, z)``, on floats."""
+    t0, t1, t2 = 2.0 * (y * v2 - z * v1), 2.0 * (z * v0 - x * v2), 2.0 * (x * v1 - y * v0)
+    return (v0 + w * t0 + (y * t2 - z * t1), v1 + w * t1 + (z * t0 - x * t2),
+            v2 + w * t2 + (x * t1 - y * t0))
+
+
 def rotate(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """Rotate vectors ``(..., 3)`` from body to world by unit quaternions ``(..., 4)``."""
     q = np.asarray(quat, dtype=float)
+    vec = np.asarray(vec, dtype=float)
+    if q.ndim == vec.ndim == 2 and 0 < len(q) == len(vec) <= ROWS_MAX:
+        return np.array([_rotate_row(*a, *b) for a, b in zip(q.tolist(), vec.tolist())])
     u = q[..., 1:]
     t = 2.0 * cross(u, vec)
     return vec + q[..., :1] * t + cross(u, t)

@@ -52,17 +52,16 @@ EULER = slice(6, 9)
 def navigation(nu: np.ndarray, euler: np.ndarray, tracking: Tracking) -> np.ndarray:
     """The navigation vector (N, 9 + 2K + 2) of body velocities ``nu`` (N, 6), Euler angles
     ``euler`` (N, 3) and the path tracking of K look-aheads."""
-    errors = np.stack((tracking.course_error, tracking.elevation_error), axis=-1)
-    return np.concatenate(
-        (
-            nu,
-            euler,
-            errors.reshape(len(nu), -1),
-            tracking.cross_track[:, None],
-            tracking.vertical_track[:, None],
-        ),
-        axis=-1,
-    ).astype(np.float32)
+    k = tracking.course_error.shape[1]
+    # Filled in place: a stack, a concatenation and a cast cost ~4x as much for one vehicle.
+    out = np.empty((len(nu), 11 + 2 * k), dtype=np.float32)
+    out[:, :6] = nu
+    out[:, 6:9] = euler
+    out[:, 9:9 + 2 * k:2] = tracking.course_error
+    out[:, 10:10 + 2 * k:2] = tracking.elevation_error
+    out[:, 9 + 2 * k] = tracking.cross_track
+    out[:, 10 + 2 * k] = tracking.vertical_track
+    return out
 
 
 def observe_navigation(
