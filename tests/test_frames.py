@@ -14,6 +14,12 @@ def euler():
 
 def test_euler_quaternion_round_trip(euler):
     assert frames.quat_to_euler(frames.euler_to_quat(euler)) == pytest.approx(euler)
+    # Small batches go row by row (50 > ROWS_MAX goes through NumPy): the same bits, also at
+    # pitch ±90° (the sine clipped).
+    q = frames.euler_to_quat(euler)
+    q[-1] = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]
+    for n in (1, 2, frames.ROWS_MAX):
+        assert np.array_equal(frames.quat_to_euler(q[-n:]), frames.quat_to_euler(q)[-n:])
 
 
 def test_quaternion_matrix_is_rz_ry_rx(euler):

@@ -24,6 +24,13 @@ _Q_ENU_NED = np.array([0.0, _SQRT_HALF, _SQRT_HALF, 0.0])
 _Q_FRD_FLU = np.array([0.0, 1.0, 0.0, 0.0])
 
 
+ROWS_MAX = 16
+"""Batches (N, ...) up to this size go row by row in Python floats (:func:`rotate`,
+:func:`quat_to_euler`): for one vehicle (the twin's nodes, the single env) several times
+cheaper than NumPy's per-call cost, the same bits (IEEE arithmetic in the same order as the
+NumPy expressions; tested)."""
+
+
 def ssa(angle: np.ndarray) -> np.ndarray:
     """Smallest signed angle: wraps ``angle`` (rad) to [-π, π)."""
     return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
@@ -82,11 +89,29 @@ def quat_to_euler(quat: np.ndarray) -> np.ndarray:
 
     Defined everywhere: at pitch ±90° the roll/yaw split is arbitrary but finite.
     """
-    w, x, y, z = _unstack(quat)
+    q = np.asarray(quat, dtype=float)
+    if q.ndim == 2 and 0 < len(q) <= ROWS_MAX:
+        return _quat_to_euler_rows(q.tolist())
+    w, x, y, z = _unstack(q)
     roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
     yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return np.stack((roll, pitch, yaw), axis=-1)
+
+
+def _quat_to_euler_rows(quats: list) -> np.ndarray:
+    """:func:`quat_to_euler` of a few quaternions: the arguments in floats, one NumPy call per
+    function (NumPy's arctan2 and arcsin give each element the same bits at any position and
+    length, and differ from the math module's in the last bit for ~7 % of them)."""
+    num, den, sin_pitch = [], [], []
+    for w, x, y, z in quats:
+        num += (2.0 * (w * x + y * z), 2.0 * (w * z + x * y))
+        den += (1.0 - 2.0 * (x * x + y * y), 1.0 - 2.0 * (y * y + z * z))
+        sin_pitch.append(min(max(2.0 * (w * y - z * x), -1.0), 1.0))
+    out = np.empty((len(quats), 3))
+    out[:, ::2] = np.arctan2(num, den).reshape(-1, 2)
+    out[:, 1] = np.arcsin(sin_pitch)
+    return out
 
 
 def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
@@ -120,12 +145,6 @@ def euler_rate_matrix(roll: np.ndarray, pitch: np.ndarray) -> np.ndarray:
         ),
         axis=-2,
     )
-
-
-ROWS_MAX = 16
-"""Batches (N, ...) up to this size are rotated row by row in Python floats: for one vehicle
-(the twin's nodes, the single env) ~5 against ~45 us, the same bits (IEEE arithmetic, in the
-same order as the NumPy expression)."""
 
 
 def _rotate_row(w, x, y, z, v0, v1, v2):
