@@ -173,6 +173,42 @@ def test_stages_change_the_reward_and_a_checkpoint_flies_with_its_stages(tmp_pat
     assert last.safety_radius == 1.0  # a training margin; collisions are judged as the task's
 
 
+def test_a_stage_changes_what_a_velocity_command_means(tmp_path):
+    base = dataclasses.replace(tiny_config(), sim=dataclasses.replace(
+        tiny_config().sim, action='velocity_command'))
+    config = dataclasses.replace(base, stages=(
+        Stage(('3d',), 256), Stage(('3d',), 256, velocity_command={'lookahead': 20.0})))
+    assert config.sim_at(0).velocity_command.lookahead is None
+    assert config.sim_at(1).velocity_command.lookahead == 20.0
+    assert config.sim_at(1).velocity_command.max_speed == base.sim.velocity_command.max_speed
+    with pytest.raises(ValueError, match=r'stages\[0\].velocity_command: unknown key'):
+        dataclasses.replace(base, stages=(Stage(('3d',), 1, velocity_command={'look': 1.0}),))
+    train(config, tmp_path, progress=False)
+    # A policy flies with the stage its last step was in: the last with it, the first not.
+    assert PolicyController(tmp_path / 'model.zip').sim_config.velocity_command.lookahead == 20
+    first = PolicyController(tmp_path / 'checkpoints' / 'step_000000256.zip')
+    assert first.sim_config.velocity_command.lookahead is None
+
+
+def test_vec_env_flies_the_velocity_command_it_is_given():
+    from quad_sim.core.control import VelocityCommand
+    from quad_train.vec_env import QuadVecEnv
+
+    env = QuadVecEnv(1, '3d', SimConfig(action='velocity_command'), seed=3)
+    env.reset()
+    env.sim.navigation[0, 15] = 6.0  # seen 6 m off the path: the look-ahead turns the LOS
+    x, nav = env.sim.x.copy(), env.sim.navigation.copy()
+    forces = []
+    for command in (VelocityCommand(), VelocityCommand(lookahead=20.0)):
+        env.sim.x[:], env.sim.navigation[:] = x, nav
+        env.velocity_command = command
+        assert env.sim.config.velocity_command == command == env.velocity_command
+        env.step_async(np.zeros((1, 4)))
+        env.step_wait()
+        forces.append(env.sim.forces.copy())
+    assert not np.allclose(forces[0], forces[1])
+
+
 def test_a_stage_sim_config_round_trips_through_yaml(tmp_path):
     import yaml
 

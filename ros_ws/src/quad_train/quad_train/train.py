@@ -45,7 +45,8 @@ PRESET_DIR = Path(__file__).with_name('presets')
 @dataclass(frozen=True)
 class Stage:
     """One curriculum stage: its scenarios (several = each episode draws one), its length and,
-    optionally, changes to the run's reward and discounting for its duration."""
+    optionally, changes to the run's reward, velocity-command scaling and PPO settings for its
+    duration."""
 
     scenarios: tuple[str, ...]
     """Scenario names or YAML files."""
@@ -58,13 +59,16 @@ class Stage:
     ppo: dict[str, Any] | None = None
     """PPO fields that replace the run's in this stage: only those a running PPO can change
     (see ``STAGE_PPO_FIELDS``)."""
+    velocity_command: dict[str, Any] | None = None
+    """VelocityCommand fields that replace the run's ``sim.velocity_command`` ones in this
+    stage (its look-ahead, offsets, speed band): what a ``velocity_command`` action means."""
 
     def __post_init__(self) -> None:
         if not self.scenarios or self.steps < 1:
             raise ValueError(f'a stage needs scenarios and steps >= 1, got {self}')
         if self.weights is not None and len(self.weights) != len(self.scenarios):
             raise ValueError(f'stage {self.scenarios}: one weight per scenario')
-        for name in ('reward', 'ppo'):
+        for name in ('reward', 'ppo', 'velocity_command'):
             if getattr(self, name) is not None and not isinstance(getattr(self, name), dict):
                 raise ValueError(f'stage {self.scenarios}: {name} must be a mapping of fields, '
                                  f'got {getattr(self, name)!r}')
@@ -172,12 +176,12 @@ class TrainConfig:
         return int(min(np.searchsorted(edges, step, side='right'), len(self.stages) - 1))
 
     def sim_at(self, stage: int) -> SimConfig:
-        """The simulator config of stage ``stage``: ``sim`` with the stage's reward changes."""
-        changes = self.stages[stage].reward
-        if not changes:
-            return self.sim
-        reward = _changed(self.sim.reward, changes, f'stages[{stage}].reward')
-        return dataclasses.replace(self.sim, reward=reward)
+        """The simulator config of stage ``stage``: ``sim`` with the stage's reward and
+        velocity-command changes."""
+        changes = {name: _changed(getattr(self.sim, name), fields, f'stages[{stage}].{name}')
+                   for name in ('reward', 'velocity_command')
+                   if (fields := getattr(self.stages[stage], name))}
+        return dataclasses.replace(self.sim, **changes) if changes else self.sim
 
     def ppo_at(self, stage: int) -> PPOConfig:
         """The PPO hyper-parameters of stage ``stage``: ``ppo`` with the stage's changes."""
@@ -245,6 +249,8 @@ def _callbacks(  # noqa: C901 (three small callback classes that share the run's
                 self.stage = stage
                 self.training_env.set_attr('scenario', config.stages[stage].scenario())
                 self.training_env.set_attr('reward', config.sim_at(stage).reward)
+                self.training_env.set_attr('velocity_command',
+                                           config.sim_at(stage).velocity_command)
                 _apply_stage_ppo(self.model, config.ppo_at(stage))
             self.logger.record('curriculum/stage', stage)
 

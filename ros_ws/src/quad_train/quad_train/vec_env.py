@@ -21,6 +21,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from quad_sim.core.config import SimConfig
+from quad_sim.core.control import VelocityCommand
 from quad_sim.core.reward import RewardConfig
 from quad_sim.core.scenarios import ScenarioSpec
 from quad_sim.core.scenarios import get_scenario
@@ -72,6 +73,15 @@ class QuadVecEnv(VecEnv):
     @reward.setter
     def reward(self, value: RewardConfig) -> None:
         self.sim.set_reward(value)
+        self.config = self.sim.config
+
+    @property
+    def velocity_command(self) -> VelocityCommand:
+        return self.config.velocity_command
+
+    @velocity_command.setter
+    def velocity_command(self, value: VelocityCommand) -> None:
+        self.sim.set_velocity_command(value)
         self.config = self.sim.config
 
     def _draw(self, rows: Iterable[int]) -> list:

@@ -29,6 +29,7 @@ from quad_sim.core import frames
 from quad_sim.core import lidar
 from quad_sim.core.config import SimConfig
 from quad_sim.core.control import BaselineController
+from quad_sim.core.control import VelocityCommand
 from quad_sim.core.control import action_to_forces
 from quad_sim.core.control import rate_command_to_forces
 from quad_sim.core.guidance import Tracking
@@ -144,6 +145,11 @@ class BatchSimulator:
         """Reward and episode limits for every step from now on (a curriculum stage's)."""
         self._reward_index = self.config.lookaheads.index(reward.lookahead)
         self.config = replace(self.config, reward=reward)
+
+    def set_velocity_command(self, command: VelocityCommand) -> None:
+        """What ``velocity_command`` actions mean from the next step on (a curriculum
+        stage's)."""
+        self.config = replace(self.config, velocity_command=command)
 
     def reset(self, rows: Sequence[int], scenarios: Sequence[Scenario]) -> None:
         """Start new episodes on ``rows`` from the given layouts (at rest, level, on heading)."""
