@@ -36,26 +36,48 @@ from quad_train.evaluate import results_table  # noqa: E402
 from quad_train.evaluate import write_report  # noqa: E402
 
 
-def curve(runs: list[Path], tag: str) -> tuple[np.ndarray, np.ndarray]:
-    """A TensorBoard scalar over the runs; a run resumed into the next one is cut where the
-    next one starts."""
+def scalars(run: Path, tag: str) -> list[tuple[int, float, float]]:
+    """(step, value, wall time) of a TensorBoard scalar of one run, by step."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    per_run = []
-    for run in runs:
-        points = []
-        for events in sorted((run / 'tb').glob('*/events.*')):
-            acc = EventAccumulator(str(events), size_guidance={'scalars': 0})
-            acc.Reload()
-            if tag in acc.Tags()['scalars']:
-                points += [(e.step, e.value) for e in acc.Scalars(tag)]
-        per_run.append(sorted(points))
+    points = []
+    for events in sorted((run / 'tb').glob('*/events.*')):
+        acc = EventAccumulator(str(events), size_guidance={'scalars': 0})
+        acc.Reload()
+        if tag in acc.Tags()['scalars']:
+            points += [(e.step, e.value, e.wall_time) for e in acc.Scalars(tag)]
+    return sorted(points)
+
+
+def lineage(runs: list[Path], tag: str) -> list[list[tuple[int, float, float]]]:
+    """A scalar of each run, cut where the next run of the lineage starts (it was resumed
+    from a checkpoint of this one: this run's later steps are a branch off the lineage)."""
+    per_run = [scalars(run, tag) for run in runs]
     kept = []
     for i, points in enumerate(per_run):
         later = [p[0][0] for p in per_run[i + 1:] if p]
-        kept += [pt for pt in points if not later or pt[0] < min(later)]
-    steps, values = zip(*sorted(kept)) if kept else ((), ())
+        kept.append([pt for pt in points if not later or pt[0] < min(later)])
+    return kept
+
+
+def curve(runs: list[Path], tag: str) -> tuple[np.ndarray, np.ndarray]:
+    """A TensorBoard scalar over the lineage of runs."""
+    points = sorted(pt for run in lineage(runs, tag) for pt in run)
+    steps, values = zip(*[p[:2] for p in points]) if points else ((), ())
     return np.array(steps), np.array(values)
+
+
+def lineage_wall_time(runs: list[Path], metadata: list[dict]) -> float:
+    """Seconds of training along the lineage: each run's wall time, cut in the proportion of
+    its TensorBoard event times where the next run branched off it (a run that went on past
+    that point trained a branch, not the shipped policy)."""
+    total = 0.0
+    tag = 'rollout/success_rate'
+    for meta, full, kept in zip(metadata, (scalars(r, tag) for r in runs), lineage(runs, tag)):
+        span = full[-1][2] - full[0][2] if len(full) > 1 else 0.0
+        share = (kept[-1][2] - full[0][2]) / span if span and kept else 1.0
+        total += meta['wall_time_s'] * (share if len(kept) < len(full) else 1.0)
+    return total
 
 
 def plot_curve(runs: list[Path], file: Path, shipped: int, unit: str) -> None:
@@ -115,7 +137,8 @@ def main() -> None:
     interval = config.decision_interval
     trained = (f'{steps:,} environment steps' if interval == 1 else
                f'{steps:,} decisions of {interval} steps ({steps * interval:,} simulator steps)')
-    wall = sum(m['wall_time_s'] for m in metadata) + 3600 * args.prior_hours
+    wall = lineage_wall_time(runs, metadata) + 3600 * args.prior_hours
+    everything = sum(m['wall_time_s'] for m in metadata) + 3600 * args.prior_hours
     history = f'\n  {args.history}' if args.history else ''
     plot_curve(runs, out / 'training_curve.png', steps,
                'environment steps' if interval == 1 else f'decisions ({interval} steps each)')
@@ -124,8 +147,9 @@ def main() -> None:
     card = f"""# Policy `{args.name}`
 
 - preset: `{metadata[-1]['preset']}` (config: `config.yaml`), seed {metadata[-1]['seed']}
-- training: {trained} in {wall / 3600:.2f} h wall time
-  ({', '.join(str(r) for r in runs)}; git {metadata[-1]['git_commit']}){history}
+- training: {trained} in {wall / 3600:.2f} h wall time along the lineage
+  ({', '.join(str(r) for r in runs)}, each cut where the next branched off it; the runs in
+  full: {everything / 3600:.2f} h; git {metadata[-1]['git_commit']}){history}
 - hardware: {machine['cpus']} CPU cores ({machine['processor']}), torch {machine['torch']},
   no GPU
 - files: `model.zip` (SB3 PPO), `model_vecnormalize.pkl` (observation statistics),
