@@ -1,4 +1,4 @@
-name: fast_action_crash_p3
+name: fast_lookahead_20_p5_uturn
 seed: 0
 n_envs: 64
 stages:
@@ -7,7 +7,7 @@ stages:
   - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 12500000
+  steps: 9000000
   weights:
   - 0.15
   - 0.35
@@ -20,7 +20,21 @@ stages:
   - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 3000000
+  steps: 3500000
+  weights:
+  - 0.15
+  - 0.35
+  - 0.3
+  - 0.2
+  reward: null
+  ppo:
+    learning_rate: 0.0001
+- scenarios:
+  - 3d
+  - 3d-offset
+  - 3d-obstacles
+  - 3d-walls
+  steps: 2000000
   weights:
   - 0.15
   - 0.35
@@ -28,6 +42,36 @@ stages:
   - 0.2
   reward:
     progress_coef: 3.0
+  ppo:
+    learning_rate: 0.0001
+- scenarios:
+  - 3d
+  - 3d-offset
+  - 3d-obstacles
+  - 3d-walls
+  steps: 2000000
+  weights:
+  - 0.15
+  - 0.35
+  - 0.3
+  - 0.2
+  reward:
+    progress_coef: 3.0
+  ppo:
+    learning_rate: 0.0001
+- scenarios:
+  - 3d
+  - 3d-offset
+  - 3d-obstacles
+  - 3d-walls
+  steps: 8000000
+  weights:
+  - 0.15
+  - 0.35
+  - 0.3
+  - 0.2
+  reward:
+    progress_coef: 5.0
   ppo:
     learning_rate: 0.0001
 sim:
@@ -60,6 +104,7 @@ sim:
     progress_coef: 1.0
     speed_coef: 0.0
     speed_limit: 10.0
+    force_rate_coef: 0.0
     crash_penalty: -2000.0
     floor_penalty: -500.0
     min_total: -2000.0
@@ -80,9 +125,10 @@ sim:
   velocity_command:
     max_speed: 6.0
     min_speed: 4.0
-    max_course_offset: 1.5707963267948966
+    max_course_offset: 3.141592653589793
     max_elevation_offset: 1.5707963267948966
     max_heading_offset: 1.5707963267948966
+    lookahead: 20.0
   decision_interval: 10
   observe_action: true
 policy:

@@ -24,9 +24,10 @@ reward:
   closeness_scale: 12.5
   closeness_eps: 0.05
   path_easing: 0.0
-  progress_coef: 3.0
+  progress_coef: 5.0
   speed_coef: 0.0
   speed_limit: 10.0
+  force_rate_coef: 0.0
   crash_penalty: -2000.0
   floor_penalty: -500.0
   min_total: -2000.0
@@ -47,8 +48,9 @@ rate_command:
 velocity_command:
   max_speed: 6.0
   min_speed: 4.0
-  max_course_offset: 1.5707963267948966
+  max_course_offset: 3.141592653589793
   max_elevation_offset: 1.5707963267948966
   max_heading_offset: 1.5707963267948966
+  lookahead: 20.0
 decision_interval: 10
 observe_action: true

@@ -22,8 +22,12 @@ seed: 0
 n_envs: 64
 # - then the learning rate at 1e-4 (from 9 M decisions on), and from 12.5 M +3 per metre of
 #   path instead of +1 (with the crash at -2000 alone it flew slowly, below the band, and 45 %
-#   of its 3d-obstacles episodes ended by r_min): the shipped policy is the 14.5 M checkpoint,
-#   picked over 14-15.5 M on episodes of seed 2000.
+#   of its 3d-obstacles episodes ended by r_min): the default of sessions 6-7 was the 14.5 M
+#   checkpoint, picked over 14-15.5 M on episodes of seed 2000;
+# - then the offsets turn the line of sight of a 20 m look-ahead instead of the baseline's 3 m
+#   (beside an on-path sphere the 3 m one points back into it, and the policy stalled there),
+#   +5 per metre from 16.5 M, and from 18.5 M course offsets of up to 180° (from a 20 m line of
+#   sight a 90° offset never turns the vehicle back): the shipped policy is the 19 M checkpoint.
 stages:
   - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
      steps: 9000000}
@@ -31,6 +35,15 @@ stages:
      steps: 3500000, ppo: {learning_rate: 0.0001}}
   - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
      steps: 2000000, ppo: {learning_rate: 0.0001}, reward: {progress_coef: 3.0}}
+  - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
+     steps: 2000000, ppo: {learning_rate: 0.0001}, reward: {progress_coef: 3.0},
+     velocity_command: {lookahead: 20.0}}
+  - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
+     steps: 2000000, ppo: {learning_rate: 0.0001}, reward: {progress_coef: 5.0},
+     velocity_command: {lookahead: 20.0}}
+  - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
+     steps: 500000, ppo: {learning_rate: 0.0001}, reward: {progress_coef: 5.0},
+     velocity_command: {lookahead: 20.0, max_course_offset: 3.141592653589793}}
 sim:
   action: velocity_command
   velocity_command: {min_speed: 4.0, max_speed: 6.0}
