@@ -49,31 +49,33 @@ def scalars(run: Path, tag: str) -> list[tuple[int, float, float]]:
     return sorted(points)
 
 
-def lineage(runs: list[Path], tag: str) -> list[list[tuple[int, float, float]]]:
+def lineage(runs: list[Path], tag: str, shipped: int) -> list[list[tuple[int, float, float]]]:
     """A scalar of each run, cut where the next run of the lineage starts (it was resumed
-    from a checkpoint of this one: this run's later steps are a branch off the lineage)."""
+    from a checkpoint of this one: this run's later steps are a branch off the lineage), and
+    the last run at the ``shipped`` step."""
     per_run = [scalars(run, tag) for run in runs]
     kept = []
     for i, points in enumerate(per_run):
-        later = [p[0][0] for p in per_run[i + 1:] if p]
-        kept.append([pt for pt in points if not later or pt[0] < min(later)])
+        end = min([p[0][0] for p in per_run[i + 1:] if p] + [shipped + 1])
+        kept.append([pt for pt in points if pt[0] < end])
     return kept
 
 
-def curve(runs: list[Path], tag: str) -> tuple[np.ndarray, np.ndarray]:
-    """A TensorBoard scalar over the lineage of runs."""
-    points = sorted(pt for run in lineage(runs, tag) for pt in run)
+def curve(runs: list[Path], tag: str, shipped: int) -> tuple[np.ndarray, np.ndarray]:
+    """A TensorBoard scalar over the lineage of runs, up to the shipped step."""
+    points = sorted(pt for run in lineage(runs, tag, shipped) for pt in run)
     steps, values = zip(*[p[:2] for p in points]) if points else ((), ())
     return np.array(steps), np.array(values)
 
 
-def lineage_wall_time(runs: list[Path], metadata: list[dict]) -> float:
-    """Seconds of training along the lineage: each run's wall time, cut in the proportion of
-    its TensorBoard event times where the next run branched off it (a run that went on past
-    that point trained a branch, not the shipped policy)."""
+def lineage_wall_time(runs: list[Path], metadata: list[dict], shipped: int) -> float:
+    """Seconds of training along the lineage up to the shipped step: each run's wall time,
+    cut in the proportion of its TensorBoard event times where the next run branched off it
+    (a run that went on past that point trained a branch, not the shipped policy)."""
     total = 0.0
     tag = 'rollout/success_rate'
-    for meta, full, kept in zip(metadata, (scalars(r, tag) for r in runs), lineage(runs, tag)):
+    cut = lineage(runs, tag, shipped)
+    for meta, full, kept in zip(metadata, (scalars(r, tag) for r in runs), cut):
         span = full[-1][2] - full[0][2] if len(full) > 1 else 0.0
         share = (kept[-1][2] - full[0][2]) / span if span and kept else 1.0
         total += meta['wall_time_s'] * (share if len(kept) < len(full) else 1.0)
@@ -85,7 +87,7 @@ def plot_curve(runs: list[Path], file: Path, shipped: int, unit: str) -> None:
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for tag, label in (('rollout/success_rate', 'success rate'),
                        ('rollout/path_progress', 'path progress')):
-        x, y = curve(runs, tag)
+        x, y = curve(runs, tag, shipped)
         ax.plot(x / 1e6, y, label=label)
     ax.axvline(shipped / 1e6, color='k', lw=0.8, ls='--', label='shipped')
     ax.set_xlabel(f'{unit} [M]')
@@ -137,7 +139,7 @@ def main() -> None:
     interval = config.decision_interval
     trained = (f'{steps:,} environment steps' if interval == 1 else
                f'{steps:,} decisions of {interval} steps ({steps * interval:,} simulator steps)')
-    wall = lineage_wall_time(runs, metadata) + 3600 * args.prior_hours
+    wall = lineage_wall_time(runs, metadata, steps) + 3600 * args.prior_hours
     everything = sum(m['wall_time_s'] for m in metadata) + 3600 * args.prior_hours
     history = f'\n  {args.history}' if args.history else ''
     plot_curve(runs, out / 'training_curve.png', steps,
@@ -148,8 +150,9 @@ def main() -> None:
 
 - preset: `{metadata[-1]['preset']}` (config: `config.yaml`), seed {metadata[-1]['seed']}
 - training: {trained} in {wall / 3600:.2f} h wall time along the lineage
-  ({', '.join(str(r) for r in runs)}, each cut where the next branched off it; the runs in
-  full: {everything / 3600:.2f} h; git {metadata[-1]['git_commit']}){history}
+  ({', '.join(str(r) for r in runs)}, each cut where the next branched off it and the last
+  at the shipped step; the runs in full: {everything / 3600:.2f} h; git
+  {metadata[-1]['git_commit']}){history}
 - hardware: {machine['cpus']} CPU cores ({machine['processor']}), torch {machine['torch']},
   no GPU
 - files: `model.zip` (SB3 PPO), `model_vecnormalize.pkl` (observation statistics),

@@ -1,4 +1,4 @@
-name: fast_lookahead_20_p5_uturn
+name: fast_lookahead_20_p5_uturn_lr5e-5
 seed: 0
 n_envs: 64
 stages:
@@ -15,6 +15,7 @@ stages:
   - 0.2
   reward: null
   ppo: null
+  velocity_command: null
 - scenarios:
   - 3d
   - 3d-offset
@@ -29,6 +30,7 @@ stages:
   reward: null
   ppo:
     learning_rate: 0.0001
+  velocity_command: null
 - scenarios:
   - 3d
   - 3d-offset
@@ -44,6 +46,7 @@ stages:
     progress_coef: 3.0
   ppo:
     learning_rate: 0.0001
+  velocity_command: null
 - scenarios:
   - 3d
   - 3d-offset
@@ -59,12 +62,13 @@ stages:
     progress_coef: 3.0
   ppo:
     learning_rate: 0.0001
+  velocity_command: null
 - scenarios:
   - 3d
   - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 8000000
+  steps: 2500032
   weights:
   - 0.15
   - 0.35
@@ -74,6 +78,23 @@ stages:
     progress_coef: 5.0
   ppo:
     learning_rate: 0.0001
+  velocity_command: null
+- scenarios:
+  - 3d
+  - 3d-offset
+  - 3d-obstacles
+  - 3d-walls
+  steps: 5499968
+  weights:
+  - 0.15
+  - 0.35
+  - 0.3
+  - 0.2
+  reward:
+    progress_coef: 5.0
+  ppo:
+    learning_rate: 5.0e-05
+  velocity_command: null
 sim:
   params:
     mass: 0.5

@@ -27,7 +27,8 @@ n_envs: 64
 # - then the offsets turn the line of sight of a 20 m look-ahead instead of the baseline's 3 m
 #   (beside an on-path sphere the 3 m one points back into it, and the policy stalled there),
 #   +5 per metre from 16.5 M, and from 18.5 M course offsets of up to 180° (from a 20 m line of
-#   sight a 90° offset never turns the vehicle back): the shipped policy is the 19 M checkpoint.
+#   sight a 90° offset never turns the vehicle back), and the learning rate at 5e-5 from 19 M:
+#   the shipped policy is the 19.5 M checkpoint, picked over 19-22 M on episodes of seed 2000.
 stages:
   - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
      steps: 9000000}
@@ -43,6 +44,9 @@ stages:
      velocity_command: {lookahead: 20.0}}
   - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
      steps: 500000, ppo: {learning_rate: 0.0001}, reward: {progress_coef: 5.0},
+     velocity_command: {lookahead: 20.0, max_course_offset: 3.141592653589793}}
+  - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
+     steps: 500000, ppo: {learning_rate: 0.00005}, reward: {progress_coef: 5.0},
      velocity_command: {lookahead: 20.0, max_course_offset: 3.141592653589793}}
 sim:
   action: velocity_command
