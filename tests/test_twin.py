@@ -286,6 +286,21 @@ def test_policy_node_decides_a_step_once_when_its_state_comes_again(tiny_policy,
         node.destroy_node()
 
 
+def test_policy_node_refuses_a_config_that_changes_what_its_actions_mean(tmp_path,
+                                                                         tiny_policy):
+    from quad_sim.core.control import VelocityCommand
+    from quad_sim.ros.policy_node import PolicyNode
+
+    trained = PolicyController(tiny_policy).sim_config
+    assert trained.action == 'velocity_command'
+    other = dataclasses.replace(trained, velocity_command=VelocityCommand(lookahead=20.0))
+    config_file = tmp_path / 'sim.yaml'
+    config_file.write_text(yaml.safe_dump(to_mapping(other)))
+    with nodes_in_process('-p', f'controller:={tiny_policy}', '-p', f'config:={config_file}'):
+        with pytest.raises(ValueError, match='was trained with velocity_command'):
+            PolicyNode()
+
+
 def test_lidar_node_scans_the_decisions_and_any_state_sent_again(tmp_path, procs, watcher):
     from quad_sim.core.dynamics import QuadState
 

@@ -93,7 +93,9 @@ class PolicyNode(Node):
         if own_config:
             self.config = trained  # a policy flies the action space it was trained with
         elif trained is not None:
-            for field in ('action', 'decision_interval', 'observe_action'):
+            # What its actions mean too: the scaling of its action space.
+            scaling = {'velocity_command', 'rate_command'} & {trained.action}
+            for field in ('action', 'decision_interval', 'observe_action', *scaling):
                 if getattr(trained, field) != getattr(self.config, field):
                     raise ValueError(
                         f'controller {name} was trained with {field} '
