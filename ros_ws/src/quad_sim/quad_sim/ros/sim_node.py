@@ -274,13 +274,12 @@ class SimNode(Node):
     def _realtime_step(self) -> None:
         if not self.running:
             return
-        age = time.monotonic() - self.command_wall
-        fresh = age <= self.command_timeout + (self.action_period if self.held is not None
-                                               else 0.0)
+        limit = self.command_timeout + (self.action_period if self.held is not None else 0.0)
+        fresh = time.monotonic() - self.command_wall <= limit
         if not fresh:
             self.missed += 1
             self.get_logger().warn(
-                f'no command for {self.command_timeout} s: failsafe hover forces '
+                f'no command for {limit:g} s: failsafe hover forces '
                 f'({self.missed} steps so far)', throttle_duration_sec=1.0)
         if fresh and self.held is not None:
             self.step(None)
