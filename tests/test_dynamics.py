@@ -114,7 +114,7 @@ def test_small_batches_in_floats_step_exactly_as_large_ones_in_numpy(model):
     # One vehicle (the env, the ROS node) steps in Python floats, a large batch in NumPy rows:
     # the same equations in the same order, so the same bits.
     rng = np.random.default_rng(1)
-    n = dynamics.PER_ROW_MAX + 1
+    n = frames.ROWS_MAX + 1
     x = rng.normal(size=(n, 13))
     x[:, dynamics.QUATERNION] /= np.linalg.norm(x[:, dynamics.QUATERNION], axis=1)[:, None]
     forces = rng.uniform(-1.0, 8.0, size=(n, 4))

@@ -248,9 +248,9 @@ def _callbacks(  # noqa: C901 (three small callback classes that share the run's
             if stage != self.stage:
                 self.stage = stage
                 self.training_env.set_attr('scenario', config.stages[stage].scenario())
-                self.training_env.set_attr('reward', config.sim_at(stage).reward)
-                self.training_env.set_attr('velocity_command',
-                                           config.sim_at(stage).velocity_command)
+                sim = config.sim_at(stage)
+                self.training_env.set_attr('reward', sim.reward)
+                self.training_env.set_attr('velocity_command', sim.velocity_command)
                 _apply_stage_ppo(self.model, config.ppo_at(stage))
             self.logger.record('curriculum/stage', stage)
 

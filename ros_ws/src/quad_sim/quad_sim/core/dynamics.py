@@ -221,12 +221,6 @@ def _rk4(s: list, forces, params: QuadParams, coriolis: bool) -> list:
     return [a + c * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
 
 
-PER_ROW_MAX = 16
-"""Batches up to this size are integrated row by row in Python floats: a float RK4 step costs
-~20 us a vehicle, the NumPy one ~450 us whatever the size up to a few hundred; whole env
-steps cross over between 16 and 24 vehicles (2-core VM)."""
-
-
 def step(
     x: np.ndarray,
     forces: np.ndarray,
@@ -248,7 +242,9 @@ def step(
     coriolis = _check_model(model)
     # np.minimum/maximum: np.clip costs several times more on tiny arrays.
     forces = np.minimum(np.maximum(forces, params.force_min), params.force_max)
-    if 0 < len(x) <= PER_ROW_MAX:
+    # Row by row in Python floats for small batches (frames.ROWS_MAX): a float RK4 step costs
+    # ~20 us a vehicle, the NumPy one ~450 us whatever the size up to a few hundred.
+    if 0 < len(x) <= frames.ROWS_MAX:
         nxt = np.array([_rk4(row, f, params, coriolis)
                         for row, f in zip(x.tolist(), forces.tolist())])
     else:

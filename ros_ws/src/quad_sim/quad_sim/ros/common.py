@@ -56,6 +56,8 @@ DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                   durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 
 MODES = ('lockstep', 'realtime')
+COMMANDS = ('auto', 'action', 'rotor_forces')
+"""What the policy node sends (its ``command`` parameter, the twin's ``--command``)."""
 
 
 def declare(node: Node, name: str, default: Any, description: str, read_only: bool = True):

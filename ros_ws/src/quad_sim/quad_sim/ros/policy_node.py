@@ -85,7 +85,7 @@ class PolicyNode(Node):
                 self, 'command', 'auto', "'action' (once per decision, on cmd/action), "
                 "'rotor_forces' (every step, on cmd/rotor_forces) or 'auto' (actions where "
                 "the config parameter is set or no trained config replaces it)"),
-            ('auto', 'action', 'rotor_forces'))
+            common.COMMANDS)
         self.controller = load(name, self.config, threads)
         self.reads_scan = not isinstance(self.controller, BaselineController)
         trained = getattr(self.controller, 'sim_config', None)

@@ -128,7 +128,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                         help="'baseline', 'default' or a policy .zip")
     parser.add_argument('--mode', choices=common.MODES, default='lockstep')
     parser.add_argument('--config', default='', help='SimConfig YAML (default: thesis)')
-    parser.add_argument('--command', choices=('auto', 'action', 'rotor_forces'),
+    parser.add_argument('--command', choices=common.COMMANDS,
                         default='auto',
                         help="what the policy node sends: 'action' once per decision (the "
                              "sim flies it), 'rotor_forces' every step, 'auto' actions "
