@@ -6,7 +6,8 @@ Prints a markdown table of:
 - lockstep: the full four-node loop (sim, LIDAR, policy) over one episode on ``3d``, flown by
   the baseline and by the shipped policy (with its config), with the twin's defaults and
   without busy polling (``--busy-poll 0``), and the shipped policy sending rotor forces every
-  step instead of its action every decision (``--command rotor_forces``): steps/s and
+  step instead of its action every decision (``--command rotor_forces``; not where it flies
+  with collision prevention, which only the sim node can run): steps/s and
   real-time factor (timed by the sim, from its first step to the last);
 - realtime: ``--realtime-seconds`` at 100 Hz, the period's median and p99 deviation from
   10 ms (as the odometry arrives) and the count of steps flown on the failsafe;
@@ -39,6 +40,7 @@ import rclpy  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
+from quad_sim.core.config import SimConfig  # noqa: E402
 from quad_sim.ros import common  # noqa: E402
 from quad_sim.ros import conversions as conv  # noqa: E402
 
@@ -127,8 +129,12 @@ def lockstep_loops() -> list[tuple[str, list[str]]]:
     out = [(f'{name}{label}', args + extra) for label, extra in variants
            for name, args in loops]
     if len(loops) > 1:
-        out.append(('shipped policy, --command rotor_forces',
-                    loops[1][1] + ['--command', 'rotor_forces']))
+        if SimConfig.from_yaml(shipped / 'sim.yaml').velocity_command.stop_distance is None:
+            out.append(('shipped policy, --command rotor_forces',
+                        loops[1][1] + ['--command', 'rotor_forces']))
+        else:
+            print('shipped policy, --command rotor_forces: not timed, its collision prevention '
+                  'runs in the sim node (the policy node refuses rotor forces)', file=sys.stderr)
     return out
 
 

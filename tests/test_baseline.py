@@ -1,13 +1,22 @@
 """The classical baseline flies the obstacle-free scenarios (the model is flyable)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from quad_sim.core.config import SimConfig
 from quad_sim.core.control import BaselineController
+from quad_sim.core.control import VelocityCommand
+from quad_sim.core.control import _prevent_collisions
 from quad_sim.core.control import action_to_forces
 from quad_sim.core.control import forces_to_action
 from quad_sim.core.control import mix
 from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.reward import RewardConfig
+from quad_sim.core.scenarios import Scenario
+from quad_sim.core.simulator import BatchSimulator
+from quad_sim.core.simulator import EndReason
 from quad_train.evaluate import run_episodes
 
 P = QuadParams()
@@ -161,3 +170,71 @@ def test_baseline_flies_3d_through_the_velocity_command_action():
     result = run_episodes(ctl, '3d', episodes=20, seed=0, config=config)
     assert result.metrics['failure_rate'] == 0.0
     assert result.metrics['median_ape_m'] < 1.0
+
+
+def _straight_at_a_sphere(command: VelocityCommand, action, seconds: float):
+    """One vehicle on a straight path along north, a sphere of radius 6 m on it at 60 m,
+    flying a held velocity-command action; returns (simulator, end reasons per step)."""
+    config = SimConfig(action='velocity_command', velocity_command=command,
+                       reward=RewardConfig(min_total=None, max_steps=100_000))
+    sim = BatchSimulator(1, config)
+    layout = Scenario('ahead', np.array([[0.0, 0, 0], [50, 0, 0], [100, 0, 0]]),
+                      np.array([[60.0, 0, 0]]), np.array([6.0]), np.zeros(3), 0.0)
+    sim.reset([0], [layout])
+    reasons = [sim.step_actions(np.array([action], dtype=float)).reason[0]
+               for _ in range(round(seconds / P.step_size))]
+    return sim, reasons
+
+
+def test_collision_prevention_brings_the_vehicle_to_rest_short_of_a_sphere_head_on():
+    fast = VelocityCommand(max_speed=6.0, min_speed=4.0)  # the action cannot ask to stop
+    sim, reasons = _straight_at_a_sphere(fast, [1.0, 0, 0, 0], 11.0)
+    assert EndReason.COLLISION in reasons  # 6 m/s into it at 9.3 s
+    sim, reasons = _straight_at_a_sphere(replace(fast, stop_distance=1.5), [1.0, 0, 0, 0], 30.0)
+    assert EndReason.COLLISION not in reasons
+    gap = np.linalg.norm(sim.x[0, :3] - [60.0, 0, 0]) - 6.0 - sim.config.reward.safety_radius
+    # At rest on the path, where the cap is 0 (1.5 m out) less the velocity loop's lag.
+    assert 0.0 < gap <= 1.5
+    assert np.linalg.norm(sim.x[0, 7:10]) < 0.05
+    assert np.abs(sim.x[0, 1:3]).max() < 0.05
+
+
+def test_collision_prevention_caps_only_the_speed_towards_an_obstacle():
+    # Sphere of reach 3 m (radius plus safety radius) 5 m north of the vehicle: gap 2 m,
+    # 0.5 m beyond a stop distance of 1.5 m, so at most sqrt(2 * 3 * 0.5) = 1.732 m/s
+    # towards it; what flies along its surface (east) is left as it was.
+    centers, reach = np.array([[5.0, 0, 0]]), np.array([3.0])
+    for wanted, expected in (([4.0, 3.0, 0.0], [np.sqrt(3.0), 3.0, 0.0]),
+                             ([-4.0, 3.0, 0.0], [-4.0, 3.0, 0.0]),   # flying away from it
+                             ([1.0, 0.0, 0.0], [1.0, 0.0, 0.0])):    # slower than the cap
+        v = np.array(wanted)
+        _prevent_collisions(np.zeros(3), v, centers, reach, 1.5, 3.0)
+        assert v == pytest.approx(expected)
+    v = np.array([4.0, 3.0, 0.0])
+    _prevent_collisions(np.zeros(3), v, centers, np.array([0.0]), 1.5, 3.0)  # no sphere
+    assert v == pytest.approx([4.0, 3.0, 0.0])
+
+
+def test_collision_prevention_needs_the_obstacles_and_sane_values():
+    ctl = BaselineController(P, action='velocity_command',
+                             velocity_command=VelocityCommand(stop_distance=1.0))
+    with pytest.raises(ValueError, match='needs the obstacles'):
+        ctl.velocity_forces(np.zeros((1, 4)), np.zeros((1, 17)))
+    with pytest.raises(ValueError, match='stop_distance must be >= 0'):
+        VelocityCommand(stop_distance=-1.0)
+    with pytest.raises(ValueError, match='brake must be > 0'):
+        VelocityCommand(brake=0.0)
+
+
+def test_a_heading_turned_round_is_flown_facing_it():
+    # Course offset 180 deg: fly back along the path, facing back, from rest facing north.
+    # The geometric attitude error vanishes 180 deg off; the turn is taken 90 deg at a time.
+    back = VelocityCommand(max_speed=6.0, min_speed=4.0, max_course_offset=np.pi)
+    sim, reasons = _straight_at_a_sphere(back, [0.0, 1.0, 0, 0], 1.5)
+    assert set(reasons) == {EndReason.NONE}
+    before = sim.x[0, :3].copy()
+    sim.step_actions(np.array([[0.0, 1.0, 0, 0]]))
+    velocity = (sim.x[0, :3] - before) / P.step_size
+    # The middle speed, southwards (the line of sight turned round drifts off the path).
+    assert np.linalg.norm(velocity) == pytest.approx(5.0, abs=0.3) and velocity[0] < -4.5
+    assert abs(abs(sim.navigation[0, 8]) - np.pi) < np.radians(15)  # facing south

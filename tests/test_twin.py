@@ -129,6 +129,29 @@ def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, pr
     assert np.max(np.abs(twin_positions - expected)) < 1e-6
 
 
+def test_lockstep_twin_stops_short_of_a_sphere_as_the_env_does(tmp_path, procs, watcher):
+    # The baseline flies velocity commands along the path, into a sphere on it; collision
+    # prevention in the sim node (which knows the obstacles) stops it short, as in the env.
+    scenario = tmp_path / 'sphere_on_path.yaml'
+    scenario.write_text('waypoints: [[0, 0, 0], [50, 0, 0], [100, 0, 0]]\n'
+                        'spheres: [{center: [25, 0, 0], radius: 3}]\n'
+                        'start_offset_m: [0, 0]\n')
+    config_file = tmp_path / 'sim.yaml'
+    config_file.write_text('action: velocity_command\nvelocity_command: {stop_distance: 1.5}\n'
+                           'reward: {max_steps: 800, min_total: null}\n')
+    twin_positions = lockstep_positions(procs, watcher, str(scenario), 0, config_file)
+    config = SimConfig.from_yaml(config_file)
+    expected = gym_positions(config, str(scenario), 0)
+    assert len(twin_positions) == len(expected) == 801  # no collision: the time limit
+    assert np.max(np.abs(twin_positions - expected)) < 1e-6
+    gap = np.linalg.norm(expected[-1] - [25.0, 0, 0]) - 3.0 - config.reward.safety_radius
+    assert 0.0 < gap < 1.5 and np.linalg.norm(expected[-1] - expected[-2]) < 1e-3  # at rest
+    # The policy node cannot run it: it does not know the obstacles.
+    policy = procs.node('policy_node', 'command:=rotor_forces', f'config:={config_file}')
+    assert policy.wait(60) == 2
+    assert 'collision prevention' in policy.stdout.read()
+
+
 def test_realtime_sim_keeps_stepping_and_survives_bad_commands(procs, watcher):
     stamps = []
     watcher.node.create_subscription(

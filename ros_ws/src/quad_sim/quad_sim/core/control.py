@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -102,8 +103,22 @@ class VelocityCommand:
     short look-ahead points back across the path, into the obstacle (at 11 m off the path,
     75° off the path's direction with Δ = 3 m, 48° with 10 m), so a policy must hold a large
     offset all the way round; a longer one leaves more of the speed along the path."""
+    stop_distance: float | None = None
+    """Collision prevention (None: off): the autopilot caps the speed of the commanded
+    velocity at ``sqrt(2 brake (free - stop_distance))``, where ``free`` is how far the vehicle
+    can fly along it before it comes within the safety radius of an obstacle, so it comes to
+    rest ``stop_distance`` m short of that, whatever the action says (the flight controllers'
+    collision prevention: PX4's ``CP_DIST``). The offsets still turn it, so a policy can fly
+    on along a free direction; it is the only way to stop below ``min_speed``."""
+    brake: float = 3.0
+    """The deceleration that cap plans for, m/s² (below the velocity loop's limit, which also
+    has to absorb its lag)."""
 
     def __post_init__(self) -> None:
+        if self.stop_distance is not None and not self.stop_distance >= 0:
+            raise ValueError(f'stop_distance must be >= 0 (or None), got {self.stop_distance}')
+        if not self.brake > 0:
+            raise ValueError(f'brake must be > 0, got {self.brake}')
         for name in ('max_speed', 'min_speed', 'max_course_offset', 'max_elevation_offset',
                      'max_heading_offset'):
             if not getattr(self, name) >= 0:
@@ -116,6 +131,22 @@ class VelocityCommand:
     def speed(self, a: np.ndarray) -> np.ndarray:
         """The speed asked for by a[0] values in [-1, 1], m/s."""
         return self.min_speed + 0.5 * (self.max_speed - self.min_speed) * (a + 1.0)
+
+
+class Obstacles(NamedTuple):
+    """The spheres around N vehicles, as collision prevention needs them."""
+
+    positions: np.ndarray
+    """(N, 3) vehicle positions, NED, m."""
+    centers: np.ndarray
+    """(N, K, 3) sphere centres, NED, m."""
+    radii: np.ndarray
+    """(N, K) sphere radii, m (0: no sphere)."""
+    safety_radius: float
+    """Distance from a sphere's surface that counts as a collision, m."""
+
+
+_NO_OBSTACLES = Obstacles(np.zeros((0, 3)), np.zeros((0, 0, 3)), np.zeros((0, 0)), 0.0)
 
 
 ACTIONS = ('rotor_forces', 'rate_command', 'velocity_command')
@@ -237,9 +268,16 @@ class BaselineController:
         return self._fly(nav, np.full(len(nav), self.gains.cruise_speed), np.zeros((len(nav), 3)),
                          self.gains.lookahead)
 
-    def velocity_forces(self, action: np.ndarray, navigation: np.ndarray) -> np.ndarray:
+    def velocity_forces(
+        self, action: np.ndarray, navigation: np.ndarray, obstacles: Obstacles | None = None
+    ) -> np.ndarray:
         """Rotor forces (N, 4) for ``velocity_command`` actions (N, 4) (scaled by
-        ``self.velocity_command``) at navigation observations (N, 17)."""
+        ``self.velocity_command``) at navigation observations (N, 17); its collision
+        prevention, where on, needs the ``obstacles`` around the vehicles.
+
+        Raises:
+            ValueError: collision prevention is on and no obstacles are given.
+        """
         action = _checked(action)
         c = self.velocity_command
         speed = c.speed(action[:, 0])
@@ -247,18 +285,32 @@ class BaselineController:
                                             c.max_heading_offset])
         nav = np.asarray(navigation, dtype=float)
         lookahead = self.gains.lookahead if c.lookahead is None else c.lookahead
-        return self._rotor_forces(nav, *self._fly(nav, speed, offsets, lookahead))
+        if c.stop_distance is not None and obstacles is None:
+            raise ValueError('velocity_command.stop_distance (collision prevention) needs the '
+                             'obstacles around the vehicles')
+        prevention = (obstacles, c.stop_distance, c.brake) if c.stop_distance is not None \
+            else None
+        return self._rotor_forces(nav, *self._fly(nav, speed, offsets, lookahead, prevention))
 
     def _fly(self, nav: np.ndarray, speed: np.ndarray, offsets: np.ndarray,
-             lookahead: float) -> tuple[np.ndarray, np.ndarray]:
+             lookahead: float, prevention: tuple[Obstacles, float, float] | None = None
+             ) -> tuple[np.ndarray, np.ndarray]:
         """Collective force and rate targets that fly ``speed`` (N,) along the line of sight
         of look-ahead ``lookahead`` (m) turned by course, elevation and heading ``offsets``
-        (N, 3) rad."""
+        (N, 3) rad, the speed capped by ``(obstacles, stop_distance, brake)`` where given."""
         g, p = self.gains, self.params
         thrust, targets = np.empty(len(nav)), np.empty((len(nav), 3))
+        if prevention is None:
+            obstacles, stop, brake = _NO_OBSTACLES, -1.0, 1.0
+        else:
+            (obstacles, stop, brake) = prevention
         _fly_rows(nav, self._chi, self._ups, *self._track, g.lookahead, lookahead, speed,
                   offsets, g.velocity_gain, g.max_accel, np.tan(np.radians(g.max_tilt_deg)),
-                  g.attitude_gain, g.max_rate, p.mass, p.gravity, thrust, targets)
+                  g.attitude_gain, g.max_rate, p.mass, p.gravity,
+                  np.asarray(obstacles.positions, dtype=float),
+                  np.asarray(obstacles.centers, dtype=float),
+                  np.asarray(obstacles.radii, dtype=float) + obstacles.safety_radius
+                  * (np.asarray(obstacles.radii) > 0), stop, brake, thrust, targets)
         return thrust, targets
 
     def forces(self, navigation: np.ndarray) -> np.ndarray:
@@ -298,7 +350,7 @@ class BaselineController:
 @numba.njit(cache=True)
 def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, speed, offsets,
               velocity_gain, max_accel, max_tilt_tan, attitude_gain, max_rate, mass, gravity,
-              thrust, targets):
+              positions, centers, reach, stop_distance, brake, thrust, targets):
     """The baseline's loops above the rate loop, one vehicle at a time (a few dozen NumPy
     calls on (N, 3) arrays cost ~0.3 ms for one vehicle): the line of sight from the
     observation, ``χ_d = χ - π χ_e`` (exact at any speed, as χ_e is measured from χ) at the
@@ -306,10 +358,13 @@ def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, 
     υ_d = υ_p + atan2(h, |(e, Δ)|)) and turned by the offsets; the velocity loop,
     acceleration- and tilt-limited; the geometric attitude error
     ``e_R = ½ vee(R_dᵀ R - Rᵀ R_d)`` (Lee et al. 2010) of the attitude that gives that
-    force facing the heading. Scalar code: NumPy's matrix products need SciPy in Numba."""
+    force facing the heading. Scalar code: NumPy's matrix products need SciPy in Numba.
+    With ``stop_distance`` >= 0, the speed is capped by the free distance along the commanded
+    direction to the spheres of ``reach`` (radius plus safety radius; 0 for none)."""
     rot = np.empty((3, 3))
     desired = np.empty((3, 3))
     v = np.empty(3)
+    wanted = np.empty(3)
     force = np.empty(3)
     for n in range(nav.shape[0]):
         _rotation(nav[n, 6], nav[n, 7], nav[n, 8], rot)
@@ -326,8 +381,19 @@ def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, 
         chi += offsets[n, 0]
         ups = min(max(ups + offsets[n, 1], -0.5 * np.pi), 0.5 * np.pi)
         heading = chi + offsets[n, 2]
-        wanted = (speed[n] * np.cos(ups) * np.cos(chi), speed[n] * np.cos(ups) * np.sin(chi),
-                  -speed[n] * np.sin(ups))
+        # The geometric attitude error is sin θ of the rotation θ from the desired attitude:
+        # it weakens past 90° and vanishes at 180°, where a heading turned round by the
+        # offsets left the thrust direction uncontrolled (a vehicle dived at 11 m/s into a
+        # sphere, 180° off its heading). So the desired heading is at most 90° from the yaw.
+        turn = (heading - nav[n, 8] + np.pi) % (2.0 * np.pi) - np.pi
+        if abs(turn) > 0.5 * np.pi:
+            heading = nav[n, 8] + math.copysign(0.5 * np.pi, turn)
+        wanted[0] = speed[n] * np.cos(ups) * np.cos(chi)
+        wanted[1] = speed[n] * np.cos(ups) * np.sin(chi)
+        wanted[2] = -speed[n] * np.sin(ups)
+        if stop_distance >= 0.0:
+            _prevent_collisions(positions[n], wanted, centers[n], reach[n], stop_distance,
+                                brake)
         for i in range(3):
             force[i] = velocity_gain * (wanted[i] - v[i])
         norm = np.sqrt(force[0] ** 2 + force[1] ** 2 + force[2] ** 2)
@@ -356,6 +422,31 @@ def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, 
                 skew += desired[m, j] * rot[m, k] - desired[m, k] * rot[m, j]
             targets[n, i] = min(max(-attitude_gain * 0.5 * skew, -max_rate), max_rate)
         thrust[n] = mass * (force[0] * rot[0, 2] + force[1] * rot[1, 2] + force[2] * rot[2, 2])
+
+
+@numba.njit(cache=True)
+def _prevent_collisions(position, wanted, centers, reach, stop_distance, brake):
+    """Caps, in place, the component of the velocity ``wanted`` (3,) towards each sphere of
+    ``centers`` (K, 3) and radii ``reach`` (K,) (0: none) at ``sqrt(2 brake (gap -
+    stop_distance))``, ``gap`` the distance from ``position`` (3,) to its surface; what is
+    left along the surface stays (PX4's collision prevention: the vehicle slides along an
+    obstacle and stops short of it head on)."""
+    for k in range(centers.shape[0]):
+        if reach[k] <= 0.0:
+            continue
+        dx = centers[k, 0] - position[0]
+        dy = centers[k, 1] - position[1]
+        dz = centers[k, 2] - position[2]
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if dist <= 0.0:
+            continue
+        towards = (wanted[0] * dx + wanted[1] * dy + wanted[2] * dz) / dist
+        allowed = math.sqrt(2.0 * brake * max(dist - reach[k] - stop_distance, 0.0))
+        if towards > allowed:
+            excess = (towards - allowed) / dist
+            wanted[0] -= excess * dx
+            wanted[1] -= excess * dy
+            wanted[2] -= excess * dz
 
 
 @numba.njit(cache=True)

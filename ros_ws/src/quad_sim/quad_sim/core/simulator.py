@@ -29,6 +29,7 @@ from quad_sim.core import frames
 from quad_sim.core import lidar
 from quad_sim.core.config import SimConfig
 from quad_sim.core.control import BaselineController
+from quad_sim.core.control import Obstacles
 from quad_sim.core.control import VelocityCommand
 from quad_sim.core.control import action_to_forces
 from quad_sim.core.control import rate_command_to_forces
@@ -72,16 +73,19 @@ class StepResult:
 
 
 def actions_to_forces(
-    actions: np.ndarray, x: np.ndarray, navigation: np.ndarray, config: SimConfig
+    actions: np.ndarray, x: np.ndarray, navigation: np.ndarray, config: SimConfig,
+    obstacles: Obstacles | None = None,
 ) -> np.ndarray:
     """Rotor forces (N, 4) of policy actions (N, 4) in [-1, 1], as ``config.action`` says, at
     packed states ``x`` (N, 13) (whose body rates ``rate_command`` uses) and their navigation
-    observations (N, 17) (which ``velocity_command`` steers by, as the baseline does)."""
+    observations (N, 17) (which ``velocity_command`` steers by, as the baseline does); its
+    collision prevention, where on, needs the ``obstacles`` around the vehicles."""
     if config.action == 'rate_command':
         return rate_command_to_forces(actions, x[:, dynamics.ANGULAR_VELOCITY],
                                       config.rate_command, config.params)
     if config.action == 'velocity_command':
-        return BaselineController.for_config(config).velocity_forces(actions, navigation)
+        return BaselineController.for_config(config).velocity_forces(actions, navigation,
+                                                                     obstacles)
     return action_to_forces(actions, config.params)
 
 
@@ -213,6 +217,11 @@ class BatchSimulator:
         limit = radii + self.config.reward.safety_radius
         self.collided[rows] = np.any((gap_sq <= limit * limit) & (radii > 0), axis=1)
 
+    def obstacles(self) -> Obstacles:
+        """The vehicles' positions and spheres (views: valid until the next step or reset)."""
+        return Obstacles(self.x[:, dynamics.POSITION], self.centers, self.radii,
+                         self.config.reward.safety_radius)
+
     def observation(self, rows: int | np.ndarray | slice) -> dict[str, np.ndarray]:
         """Copies of the observation of ``rows`` as a controller is asked with it
         (:func:`observation_dict`)."""
@@ -221,7 +230,8 @@ class BatchSimulator:
 
     def step_actions(self, actions: np.ndarray) -> StepResult:
         """:meth:`step` with policy actions (N, 4) in [-1, 1] (see :func:`actions_to_forces`)."""
-        result = self.step(actions_to_forces(actions, self.x, self.navigation, self.config))
+        result = self.step(actions_to_forces(actions, self.x, self.navigation, self.config,
+                                             self.obstacles()))
         self.action[:] = np.clip(actions, -1.0, 1.0)
         return result
 

@@ -13,7 +13,8 @@ inner loops until the next decision, so in lockstep the loop goes round once per
 state, for a simulator that takes rotor forces only; ``auto`` (the default) sends actions
 where the sim shares this node's config (the ``config`` parameter, which the twin and the
 launch file give every node) and rotor forces where the node flies a trained policy's own
-config, which the sim does not know. It waits for the scan with the state's stamp
+config, which the sim does not know (a config with collision prevention takes actions: the
+sim node, which knows the obstacles, runs it). It waits for the scan with the state's stamp
 only where the controller reads one: a trained policy's decisions (and the first state it
 sees, if it joined mid-episode). The held action in between is flown from the state alone,
 and so is the baseline, which never looks at the LIDAR and does not subscribe to it: in
@@ -116,6 +117,12 @@ class PolicyNode(Node):
         self.latency_ms: list[float] = []
         self.codec = wire.CloudCodec(self.config.lidar.shape)
         self.sends_actions = command == 'action' or (command == 'auto' and not own_config)
+        if not self.sends_actions and self.config.action == 'velocity_command' \
+                and self.config.velocity_command.stop_distance is not None:
+            raise ValueError(
+                'collision prevention (velocity_command.stop_distance) runs where the obstacles '
+                'are known, in the sim node: send actions (command:=action, or auto with the '
+                "policy's config file given to every node as config:=..., twin --config)")
         self.pub = self.create_publisher(
             conv.JointState, common.ACTION if self.sends_actions else common.COMMAND,
             common.STREAM)

@@ -210,7 +210,7 @@ class SimNode(Node):
             self.first_step_wall = time.monotonic()
         if forces is None:
             self.sim.integrate(actions_to_forces(self.held, self.sim.x, self.sim.navigation,
-                                                 self.config))
+                                                 self.config, self.sim.obstacles()))
         else:
             self.sim.integrate(forces[None, :])
         self.tick += 1
