@@ -1,4 +1,4 @@
-name: fast_lookahead_20_p5_uturn_lr5e-5
+name: fast_collision_prevention_lr5e-05
 seed: 0
 n_envs: 64
 stages:
@@ -84,7 +84,7 @@ stages:
   - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 5499968
+  steps: 500000
   weights:
   - 0.15
   - 0.35
@@ -95,6 +95,24 @@ stages:
   ppo:
     learning_rate: 5.0e-05
   velocity_command: null
+- scenarios:
+  - 3d
+  - 3d-offset
+  - 3d-obstacles
+  - 3d-walls
+  steps: 3000000
+  weights:
+  - 0.15
+  - 0.35
+  - 0.3
+  - 0.2
+  reward:
+    progress_coef: 5.0
+  ppo:
+    learning_rate: 5.0e-05
+  velocity_command:
+    stop_distance: 1.5
+    brake: 3.0
 sim:
   params:
     mass: 0.5
@@ -150,6 +168,8 @@ sim:
     max_elevation_offset: 1.5707963267948966
     max_heading_offset: 1.5707963267948966
     lookahead: 20.0
+    stop_distance: null
+    brake: 3.0
   decision_interval: 10
   observe_action: true
 policy:

@@ -52,5 +52,7 @@ velocity_command:
   max_elevation_offset: 1.5707963267948966
   max_heading_offset: 1.5707963267948966
   lookahead: 20.0
+  stop_distance: 1.5
+  brake: 3.0
 decision_interval: 10
 observe_action: true

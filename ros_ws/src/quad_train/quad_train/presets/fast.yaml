@@ -28,7 +28,14 @@ n_envs: 64
 #   (beside an on-path sphere the 3 m one points back into it, and the policy stalled there),
 #   +5 per metre from 16.5 M, and from 18.5 M course offsets of up to 180° (from a 20 m line of
 #   sight a 90° offset never turns the vehicle back), and the learning rate at 5e-5 from 19 M:
-#   the shipped policy is the 19.5 M checkpoint, picked over 19-22 M on episodes of seed 2000.
+#   the session-8 default was the 19.5 M checkpoint, picked over 19-22 M on episodes of seed
+#   2000;
+# - then the autopilot's collision prevention (stop_distance 1.5 m, brake 3 m/s²: the velocity
+#   towards each sphere capped, so the vehicle slides along spheres and stops short of walls
+#   and of the dead end's cup): the shipped policy is the 20.5 M checkpoint, picked over
+#   20.5-22.5 M on episodes of seeds 2000 and 3000. The stages before it ran before the
+#   autopilot's heading limit (at most 90° from the yaw at a time), so a run of this preset
+#   retraces the lineage, not its bits.
 stages:
   - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
      steps: 9000000}
@@ -48,6 +55,10 @@ stages:
   - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
      steps: 500000, ppo: {learning_rate: 0.00005}, reward: {progress_coef: 5.0},
      velocity_command: {lookahead: 20.0, max_course_offset: 3.141592653589793}}
+  - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
+     steps: 1000000, ppo: {learning_rate: 0.00005}, reward: {progress_coef: 5.0},
+     velocity_command: {lookahead: 20.0, max_course_offset: 3.141592653589793,
+                        stop_distance: 1.5, brake: 3.0}}
 sim:
   action: velocity_command
   velocity_command: {min_speed: 4.0, max_speed: 6.0}
