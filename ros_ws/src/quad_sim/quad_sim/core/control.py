@@ -104,12 +104,13 @@ class VelocityCommand:
     75° off the path's direction with Δ = 3 m, 48° with 10 m), so a policy must hold a large
     offset all the way round; a longer one leaves more of the speed along the path."""
     stop_distance: float | None = None
-    """Collision prevention (None: off): the autopilot caps the speed of the commanded
-    velocity at ``sqrt(2 brake (free - stop_distance))``, where ``free`` is how far the vehicle
-    can fly along it before it comes within the safety radius of an obstacle, so it comes to
-    rest ``stop_distance`` m short of that, whatever the action says (the flight controllers'
-    collision prevention: PX4's ``CP_DIST``). The offsets still turn it, so a policy can fly
-    on along a free direction; it is the only way to stop below ``min_speed``."""
+    """Collision prevention (None: off): the autopilot caps the commanded velocity's component
+    towards each sphere at ``sqrt(2 brake (gap - stop_distance))``, ``gap`` the distance to the
+    sphere's safety radius, whatever the action says (the flight controllers' collision
+    prevention: PX4's ``CP_DIST``). What flies along the surface stays, so the vehicle slides
+    along a sphere, and plans to come to rest ``stop_distance`` m short of one head on (the
+    velocity loop's lag takes up most of that); it is the only way to fly below
+    ``min_speed``."""
     brake: float = 3.0
     """The deceleration that cap plans for, m/s² (below the velocity loop's limit, which also
     has to absorb its lag)."""
@@ -297,7 +298,8 @@ class BaselineController:
              ) -> tuple[np.ndarray, np.ndarray]:
         """Collective force and rate targets that fly ``speed`` (N,) along the line of sight
         of look-ahead ``lookahead`` (m) turned by course, elevation and heading ``offsets``
-        (N, 3) rad, the speed capped by ``(obstacles, stop_distance, brake)`` where given."""
+        (N, 3) rad, with collision prevention by ``(obstacles, stop_distance, brake)`` where
+        given."""
         g, p = self.gains, self.params
         thrust, targets = np.empty(len(nav)), np.empty((len(nav), 3))
         if prevention is None:
@@ -359,8 +361,8 @@ def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, 
     acceleration- and tilt-limited; the geometric attitude error
     ``e_R = ½ vee(R_dᵀ R - Rᵀ R_d)`` (Lee et al. 2010) of the attitude that gives that
     force facing the heading. Scalar code: NumPy's matrix products need SciPy in Numba.
-    With ``stop_distance`` >= 0, the speed is capped by the free distance along the commanded
-    direction to the spheres of ``reach`` (radius plus safety radius; 0 for none)."""
+    With ``stop_distance`` >= 0, the velocity towards the spheres of ``reach`` (radius plus
+    safety radius; 0 for none) is capped (:func:`_prevent_collisions`)."""
     rot = np.empty((3, 3))
     desired = np.empty((3, 3))
     v = np.empty(3)
