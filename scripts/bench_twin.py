@@ -129,7 +129,7 @@ def lockstep_loops() -> list[tuple[str, list[str]]]:
     out = [(f'{name}{label}', args + extra) for label, extra in variants
            for name, args in loops]
     if len(loops) > 1:
-        if SimConfig.from_yaml(shipped / 'sim.yaml').velocity_command.stop_distance is None:
+        if not SimConfig.from_yaml(shipped / 'sim.yaml').prevents_collisions:
             out.append(('shipped policy, --command rotor_forces',
                         loops[1][1] + ['--command', 'rotor_forces']))
         else:

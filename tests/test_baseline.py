@@ -200,18 +200,18 @@ def test_collision_prevention_brings_the_vehicle_to_rest_short_of_a_sphere_head_
 
 
 def test_collision_prevention_caps_only_the_speed_towards_an_obstacle():
-    # Sphere of reach 3 m (radius plus safety radius) 5 m north of the vehicle: gap 2 m,
-    # 0.5 m beyond a stop distance of 1.5 m, so at most sqrt(2 * 3 * 0.5) = 1.732 m/s
-    # towards it; what flies along its surface (east) is left as it was.
-    centers, reach = np.array([[5.0, 0, 0]]), np.array([3.0])
+    # Sphere of radius 2 m, safety radius 1 m, 5 m north of the vehicle: gap 2 m, 0.5 m
+    # beyond a stop distance of 1.5 m, so at most sqrt(2 * 3 * 0.5) = 1.732 m/s towards it;
+    # what flies along its surface (east) is left as it was.
+    centers, radii = np.array([[5.0, 0, 0]]), np.array([2.0])
     for wanted, expected in (([4.0, 3.0, 0.0], [np.sqrt(3.0), 3.0, 0.0]),
                              ([-4.0, 3.0, 0.0], [-4.0, 3.0, 0.0]),   # flying away from it
                              ([1.0, 0.0, 0.0], [1.0, 0.0, 0.0])):    # slower than the cap
         v = np.array(wanted)
-        _prevent_collisions(np.zeros(3), v, centers, reach, 1.5, 3.0)
+        _prevent_collisions(np.zeros(3), v, centers, radii, 1.0, 1.5, 3.0)
         assert v == pytest.approx(expected)
     v = np.array([4.0, 3.0, 0.0])
-    _prevent_collisions(np.zeros(3), v, centers, np.array([0.0]), 1.5, 3.0)  # no sphere
+    _prevent_collisions(np.zeros(3), v, centers, np.array([0.0]), 1.0, 1.5, 3.0)  # none
     assert v == pytest.approx([4.0, 3.0, 0.0])
 
 

@@ -167,6 +167,13 @@ class SimConfig:
                 f'{self.lookaheads}'
             )
 
+    @property
+    def prevents_collisions(self) -> bool:
+        """Whether its actions fly through collision prevention, which needs the obstacles
+        (:attr:`VelocityCommand.stop_distance`)."""
+        return (self.action == 'velocity_command'
+                and self.velocity_command.stop_distance is not None)
+
     @classmethod
     def from_yaml(cls, file: str | Path) -> SimConfig:
         return from_mapping(cls, load_yaml(file), str(file))

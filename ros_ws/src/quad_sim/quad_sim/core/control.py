@@ -25,6 +25,7 @@ import numpy as np
 
 from quad_sim.core import frames
 from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.guidance import ssa_scalar
 from quad_sim.core.observation import NAVIGATION_INDEX
 from quad_sim.core.path import azimuth_elevation
 
@@ -286,33 +287,32 @@ class BaselineController:
                                             c.max_heading_offset])
         nav = np.asarray(navigation, dtype=float)
         lookahead = self.gains.lookahead if c.lookahead is None else c.lookahead
-        if c.stop_distance is not None and obstacles is None:
+        if c.stop_distance is None:
+            obstacles = None
+        elif obstacles is None:
             raise ValueError('velocity_command.stop_distance (collision prevention) needs the '
                              'obstacles around the vehicles')
-        prevention = (obstacles, c.stop_distance, c.brake) if c.stop_distance is not None \
-            else None
-        return self._rotor_forces(nav, *self._fly(nav, speed, offsets, lookahead, prevention))
+        return self._rotor_forces(nav, *self._fly(nav, speed, offsets, lookahead, obstacles))
 
     def _fly(self, nav: np.ndarray, speed: np.ndarray, offsets: np.ndarray,
-             lookahead: float, prevention: tuple[Obstacles, float, float] | None = None
+             lookahead: float, obstacles: Obstacles | None = None
              ) -> tuple[np.ndarray, np.ndarray]:
         """Collective force and rate targets that fly ``speed`` (N,) along the line of sight
         of look-ahead ``lookahead`` (m) turned by course, elevation and heading ``offsets``
-        (N, 3) rad, with collision prevention by ``(obstacles, stop_distance, brake)`` where
-        given."""
+        (N, 3) rad; with ``obstacles``, through ``self.velocity_command``'s collision
+        prevention."""
         g, p = self.gains, self.params
         thrust, targets = np.empty(len(nav)), np.empty((len(nav), 3))
-        if prevention is None:
-            obstacles, stop, brake = _NO_OBSTACLES, -1.0, 1.0
-        else:
-            (obstacles, stop, brake) = prevention
+        c = self.velocity_command
+        stop = -1.0 if obstacles is None else c.stop_distance  # < 0: off
+        obstacles = _NO_OBSTACLES if obstacles is None else obstacles
         _fly_rows(nav, self._chi, self._ups, *self._track, g.lookahead, lookahead, speed,
                   offsets, g.velocity_gain, g.max_accel, np.tan(np.radians(g.max_tilt_deg)),
                   g.attitude_gain, g.max_rate, p.mass, p.gravity,
                   np.asarray(obstacles.positions, dtype=float),
                   np.asarray(obstacles.centers, dtype=float),
-                  np.asarray(obstacles.radii, dtype=float) + obstacles.safety_radius
-                  * (np.asarray(obstacles.radii) > 0), stop, brake, thrust, targets)
+                  np.asarray(obstacles.radii, dtype=float), obstacles.safety_radius, stop,
+                  c.brake, thrust, targets)
         return thrust, targets
 
     def forces(self, navigation: np.ndarray) -> np.ndarray:
@@ -352,7 +352,8 @@ class BaselineController:
 @numba.njit(cache=True)
 def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, speed, offsets,
               velocity_gain, max_accel, max_tilt_tan, attitude_gain, max_rate, mass, gravity,
-              positions, centers, reach, stop_distance, brake, thrust, targets):
+              positions, centers, radii, safety_radius, stop_distance, brake, thrust,
+              targets):
     """The baseline's loops above the rate loop, one vehicle at a time (a few dozen NumPy
     calls on (N, 3) arrays cost ~0.3 ms for one vehicle): the line of sight from the
     observation, ``χ_d = χ - π χ_e`` (exact at any speed, as χ_e is measured from χ) at the
@@ -361,8 +362,8 @@ def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, 
     acceleration- and tilt-limited; the geometric attitude error
     ``e_R = ½ vee(R_dᵀ R - Rᵀ R_d)`` (Lee et al. 2010) of the attitude that gives that
     force facing the heading. Scalar code: NumPy's matrix products need SciPy in Numba.
-    With ``stop_distance`` >= 0, the velocity towards the spheres of ``reach`` (radius plus
-    safety radius; 0 for none) is capped (:func:`_prevent_collisions`)."""
+    With ``stop_distance`` >= 0, the velocity towards the spheres (``radii`` 0: none) is
+    capped (:func:`_prevent_collisions`)."""
     rot = np.empty((3, 3))
     desired = np.empty((3, 3))
     v = np.empty(3)
@@ -387,15 +388,15 @@ def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, 
         # it weakens past 90° and vanishes at 180°, where a heading turned round by the
         # offsets left the thrust direction uncontrolled (a vehicle dived at 11 m/s into a
         # sphere, 180° off its heading). So the desired heading is at most 90° from the yaw.
-        turn = (heading - nav[n, 8] + np.pi) % (2.0 * np.pi) - np.pi
+        turn = ssa_scalar(heading - nav[n, 8])
         if abs(turn) > 0.5 * np.pi:
             heading = nav[n, 8] + math.copysign(0.5 * np.pi, turn)
         wanted[0] = speed[n] * np.cos(ups) * np.cos(chi)
         wanted[1] = speed[n] * np.cos(ups) * np.sin(chi)
         wanted[2] = -speed[n] * np.sin(ups)
         if stop_distance >= 0.0:
-            _prevent_collisions(positions[n], wanted, centers[n], reach[n], stop_distance,
-                                brake)
+            _prevent_collisions(positions[n], wanted, centers[n], radii[n], safety_radius,
+                                stop_distance, brake)
         for i in range(3):
             force[i] = velocity_gain * (wanted[i] - v[i])
         norm = np.sqrt(force[0] ** 2 + force[1] ** 2 + force[2] ** 2)
@@ -427,14 +428,14 @@ def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, 
 
 
 @numba.njit(cache=True)
-def _prevent_collisions(position, wanted, centers, reach, stop_distance, brake):
+def _prevent_collisions(position, wanted, centers, radii, safety_radius, stop_distance, brake):
     """Caps, in place, the component of the velocity ``wanted`` (3,) towards each sphere of
-    ``centers`` (K, 3) and radii ``reach`` (K,) (0: none) at ``sqrt(2 brake (gap -
-    stop_distance))``, ``gap`` the distance from ``position`` (3,) to its surface; what is
-    left along the surface stays (PX4's collision prevention: the vehicle slides along an
-    obstacle and stops short of it head on)."""
+    ``centers`` (K, 3) and ``radii`` (K,) (0: none) at ``sqrt(2 brake (gap -
+    stop_distance))``, ``gap`` the distance from ``position`` (3,) to its surface grown by
+    ``safety_radius``; what is left along the surface stays (PX4's collision prevention: the
+    vehicle slides along an obstacle and stops short of it head on)."""
     for k in range(centers.shape[0]):
-        if reach[k] <= 0.0:
+        if radii[k] <= 0.0:
             continue
         dx = centers[k, 0] - position[0]
         dy = centers[k, 1] - position[1]
@@ -443,7 +444,8 @@ def _prevent_collisions(position, wanted, centers, reach, stop_distance, brake):
         if dist <= 0.0:
             continue
         towards = (wanted[0] * dx + wanted[1] * dy + wanted[2] * dz) / dist
-        allowed = math.sqrt(2.0 * brake * max(dist - reach[k] - stop_distance, 0.0))
+        reach = radii[k] + safety_radius
+        allowed = math.sqrt(2.0 * brake * max(dist - reach - stop_distance, 0.0))
         if towards > allowed:
             excess = (towards - allowed) / dist
             wanted[0] -= excess * dx

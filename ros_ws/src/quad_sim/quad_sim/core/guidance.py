@@ -67,7 +67,8 @@ def _frenet(dx, dy, dz, azimuth, elevation):
 
 
 @numba.njit(cache=True)
-def _ssa(angle):
+def ssa_scalar(angle):
+    """:func:`quad_sim.core.frames.ssa` of one angle, for Numba code (the same bits)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
@@ -76,7 +77,7 @@ def _lookahead(course, elevation, path_azimuth, path_elevation, e, h, delta):
     chi_d = path_azimuth + math.atan2(-e, delta)
     ups_d = path_elevation + math.atan2(h, math.sqrt(e * e + delta * delta))
     # ssa lies in [-π, π), so the SPEC's clip to [-1, 1] never binds.
-    return _ssa(course - chi_d) / math.pi, _ssa(elevation - ups_d) / math.pi
+    return ssa_scalar(course - chi_d) / math.pi, ssa_scalar(elevation - ups_d) / math.pi
 
 
 @numba.njit(cache=True)

@@ -117,8 +117,7 @@ class PolicyNode(Node):
         self.latency_ms: list[float] = []
         self.codec = wire.CloudCodec(self.config.lidar.shape)
         self.sends_actions = command == 'action' or (command == 'auto' and not own_config)
-        if not self.sends_actions and self.config.action == 'velocity_command' \
-                and self.config.velocity_command.stop_distance is not None:
+        if not self.sends_actions and self.config.prevents_collisions:
             raise ValueError(
                 'collision prevention (velocity_command.stop_distance) runs where the obstacles '
                 'are known, in the sim node: send actions (command:=action, or auto with the '
