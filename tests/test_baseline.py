@@ -161,6 +161,31 @@ def test_velocity_command_lookahead_moves_the_line_of_sight():
         VelocityCommand(lookahead=0.0)
 
 
+def test_course_blend_measures_the_errors_and_the_line_of_sight_from_the_heading_at_rest():
+    # At rest, on a path north, facing 0.3 rad right of it: the simulator with the blend
+    # observes the course error of the heading (0.3 / π); without it, that of a zero
+    # velocity's course, 0. Either way the line of sight the autopilot recovers is north, so
+    # both ask for the same forces (a turn back to the left).
+    layout = Scenario('north', np.array([[0.0, 0, 0], [50, 0, 0], [100, 0, 0]]),
+                      np.zeros((0, 3)), np.zeros(0), np.zeros(3), 0.3)
+    forces, errors = [], []
+    for blend in (2.0, 0.0):
+        config = SimConfig(action='velocity_command', course_blend_speed=blend)
+        sim = BatchSimulator(1, config)
+        sim.reset([0], [layout])
+        errors.append(sim.tracking.course_error[0])
+        action = np.array([[0.0, 0.0, 0.0, 0.0]])
+        forces.append(BaselineController.for_config(config).velocity_forces(
+            action, sim.navigation))
+    assert errors[0] == pytest.approx(np.full(3, 0.3 / np.pi))
+    assert errors[1] == pytest.approx(np.zeros(3))
+    assert forces[0] == pytest.approx(forces[1], abs=1e-6)  # float32 observations
+    _, _, _, yaw_moment = P.allocation @ forces[0][0]
+    assert yaw_moment < 0  # turning left, back to the path's heading
+    with pytest.raises(ValueError, match='course_blend_speed'):
+        SimConfig(course_blend_speed=-1.0)
+
+
 @pytest.mark.expensive
 def test_baseline_flies_3d_through_the_velocity_command_action():
     from quad_sim.core.config import SimConfig

@@ -58,6 +58,38 @@ def test_course_and_elevation_of_velocity():
     assert ups == pytest.approx([np.pi / 4])
 
 
+def test_course_blend_goes_from_the_heading_at_rest_to_the_velocity():
+    yaw = np.full(4, 0.7)
+    v = np.array([[0.0, 0.0, 0.0],  # at rest: the level heading
+                  [0.0, 0.0, -1.0],  # climbing at 1 m/s: v + 1 m/s of heading, 45° up
+                  [0.0, 0.0, -2.0],  # at the blend speed: the velocity's, straight up
+                  [0.0, 3.0, 0.0]])  # above it: the velocity's, east
+    chi, ups = guidance.course_and_elevation(v, yaw, blend_speed=2.0)
+    assert chi == pytest.approx([0.7, 0.7, 0.0, np.pi / 2])
+    assert ups == pytest.approx([0.0, np.pi / 4, np.pi / 2, 0.0])
+    # Without a blend, the velocity's exactly (SPEC §4), whatever the yaw.
+    rng = np.random.default_rng(3)
+    v = rng.normal(0, 1, (20, 3))
+    for got, want in zip(guidance.course_and_elevation(v, rng.normal(0, 1, 20)),
+                         guidance.course_and_elevation(v)):
+        np.testing.assert_array_equal(got, want)
+    with pytest.raises(ValueError, match='needs the yaw'):
+        guidance.course_and_elevation(v, blend_speed=1.0)
+    with pytest.raises(ValueError, match='blend_speed must be >= 0'):
+        guidance.course_and_elevation(v, np.zeros(20), blend_speed=-1.0)
+
+
+def test_errors_at_rest_are_measured_from_the_heading_with_a_blend():
+    # At rest on the path, facing 0.3 rad right of it: with the blend the course error is the
+    # heading's, 0.3 / π; without it the course of a zero velocity is atan2(0, 0) = 0, so it
+    # reads 0 whichever way the vehicle faces.
+    position, rest = np.array([[50.0, 0.0, 0.0]]), np.zeros((1, 3))
+    blended = guidance.track(NORTH, position, rest, np.array([50.0]), yaw=np.array([0.3]),
+                             blend_speed=2.0)
+    assert blended.course_error[0] == pytest.approx(np.full(3, 0.3 / np.pi))
+    assert track(position, rest).course_error[0] == pytest.approx(np.zeros(3))
+
+
 def test_course_error_wraps_across_pi():
     # Flying south on a north path: |χ_e| is 1 minus the small look-ahead correction.
     tr = track([[50.0, 0.0, 0.0]], [[-1.0, 1e-9, 0.0]])

@@ -45,10 +45,11 @@ def watcher(domain):
 @pytest.fixture(scope='module')
 def tiny_policy(tmp_path_factory):
     """A tiny, barely trained policy of preset fast that observes its held action (decisions
-    every 10 steps)."""
+    every 10 steps) and measures its course errors from a course blended towards the heading
+    below 2 m/s (the first second of every episode, from rest)."""
     tiny = tiny_config()
-    config = dataclasses.replace(tiny, stages=tiny.stages[:1],
-                                 sim=dataclasses.replace(tiny.sim, observe_action=True))
+    config = dataclasses.replace(tiny, stages=tiny.stages[:1], sim=dataclasses.replace(
+        tiny.sim, observe_action=True, course_blend_speed=2.0))
     return train(config, tmp_path_factory.mktemp('tiny') / 'run', progress=False)
 
 
@@ -318,12 +319,16 @@ def test_policy_node_refuses_a_config_that_changes_what_its_actions_mean(tmp_pat
 
     trained = PolicyController(tiny_policy).sim_config
     assert trained.action == 'velocity_command'
-    other = dataclasses.replace(trained, velocity_command=VelocityCommand(lookahead=20.0))
     config_file = tmp_path / 'sim.yaml'
-    config_file.write_text(yaml.safe_dump(to_mapping(other)))
-    with nodes_in_process('-p', f'controller:={tiny_policy}', '-p', f'config:={config_file}'):
-        with pytest.raises(ValueError, match='was trained with velocity_command'):
-            PolicyNode()
+    for change, field in ((dict(velocity_command=VelocityCommand(lookahead=20.0)),
+                           'velocity_command'),
+                          (dict(course_blend_speed=0.0), 'course_blend_speed')):
+        config_file.write_text(yaml.safe_dump(to_mapping(dataclasses.replace(trained,
+                                                                             **change))))
+        with nodes_in_process('-p', f'controller:={tiny_policy}',
+                              '-p', f'config:={config_file}'):
+            with pytest.raises(ValueError, match=f'was trained with {field}'):
+                PolicyNode()
 
 
 def test_lidar_node_scans_the_decisions_and_any_state_sent_again(tmp_path, procs, watcher):

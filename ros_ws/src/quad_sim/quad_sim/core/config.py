@@ -152,6 +152,12 @@ class SimConfig:
     """Whether the observation carries the action held over the last decision (key
     ``action``, zeros at an episode's start; not in the thesis): with it a policy can keep
     to the side of an obstacle it has chosen instead of deciding afresh every decision."""
+    course_blend_speed: float = 0.0
+    """Below this speed (m/s) the course and elevation the path errors are measured from
+    (observation, reward, the baseline's line of sight) blend from the velocity's towards the
+    level heading (:func:`~quad_sim.core.guidance.vehicle_course`); 0: the velocity's
+    (SPEC §4), which is undefined at rest and flips with every small change of a slow
+    velocity. Not in the thesis."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.decision_interval, int) and self.decision_interval >= 1):
@@ -161,6 +167,8 @@ class SimConfig:
             raise ValueError(f'action must be one of {ACTIONS}, got {self.action!r}')
         if self.model not in ('rigid_body', 'thesis'):
             raise ValueError(f"model must be 'rigid_body' or 'thesis', got {self.model!r}")
+        if not self.course_blend_speed >= 0:
+            raise ValueError(f'course_blend_speed must be >= 0, got {self.course_blend_speed}')
         if self.reward.lookahead not in self.lookaheads:
             raise ValueError(
                 f'reward.lookahead {self.reward.lookahead} must be one of the lookaheads '

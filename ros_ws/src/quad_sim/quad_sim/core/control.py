@@ -26,8 +26,8 @@ import numpy as np
 from quad_sim.core import frames
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.guidance import ssa_scalar
+from quad_sim.core.guidance import vehicle_course
 from quad_sim.core.observation import NAVIGATION_INDEX
-from quad_sim.core.path import azimuth_elevation
 
 
 def action_to_forces(action: np.ndarray, params: QuadParams = QuadParams()) -> np.ndarray:
@@ -230,6 +230,8 @@ class BaselineController:
             (its cruise speed along the line of sight, scaled by ``velocity_command``).
         rate_command: scaling of ``rate_command`` actions.
         velocity_command: scaling of ``velocity_command`` actions.
+        course_blend_speed: the observation's (:attr:`SimConfig.course_blend_speed`): the
+            course its errors are measured from, which the line of sight is recovered with.
 
     ``predict`` follows SB3's ``BasePolicy.predict``, so the evaluation and the twin can fly
     this controller or a trained policy alike.
@@ -242,6 +244,7 @@ class BaselineController:
         action: str = 'rotor_forces',
         rate_command: RateCommand = RateCommand(),
         velocity_command: VelocityCommand = VelocityCommand(),
+        course_blend_speed: float = 0.0,
     ) -> None:
         if action not in ACTIONS:
             raise ValueError(f'action must be one of {ACTIONS}, got {action!r}')
@@ -250,6 +253,9 @@ class BaselineController:
         self.action = action
         self.rate_command = rate_command
         self.velocity_command = velocity_command
+        if not course_blend_speed >= 0:
+            raise ValueError(f'course_blend_speed must be >= 0, got {course_blend_speed}')
+        self.course_blend_speed = float(course_blend_speed)
         tag = f'{gains.lookahead:g}'
         self._chi = NAVIGATION_INDEX[f'chi_e_{tag}']
         self._ups = NAVIGATION_INDEX[f'upsilon_e_{tag}']
@@ -261,7 +267,7 @@ class BaselineController:
         """The baseline for a :class:`~quad_sim.core.config.SimConfig`: its vehicle and its
         action space."""
         return cls(config.params, gains, config.action, config.rate_command,
-                   config.velocity_command)
+                   config.velocity_command, config.course_blend_speed)
 
     def commands(self, navigation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Collective body z force (N,) (negative lifts) and body-rate targets (N, 3) for
@@ -306,9 +312,10 @@ class BaselineController:
         c = self.velocity_command
         stop = -1.0 if obstacles is None else c.stop_distance  # < 0: off
         obstacles = _NO_OBSTACLES if obstacles is None else obstacles
-        _fly_rows(nav, self._chi, self._ups, *self._track, g.lookahead, lookahead, speed,
-                  offsets, g.velocity_gain, g.max_accel, np.tan(np.radians(g.max_tilt_deg)),
-                  g.attitude_gain, g.max_rate, p.mass, p.gravity,
+        _fly_rows(nav, self._chi, self._ups, *self._track, g.lookahead, lookahead,
+                  self.course_blend_speed, speed, offsets, g.velocity_gain, g.max_accel,
+                  np.tan(np.radians(g.max_tilt_deg)), g.attitude_gain, g.max_rate, p.mass,
+                  p.gravity,
                   np.asarray(obstacles.positions, dtype=float),
                   np.asarray(obstacles.centers, dtype=float),
                   np.asarray(obstacles.radii, dtype=float), obstacles.safety_radius, stop,
@@ -350,13 +357,14 @@ class BaselineController:
 
 
 @numba.njit(cache=True)
-def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, speed, offsets,
-              velocity_gain, max_accel, max_tilt_tan, attitude_gain, max_rate, mass, gravity,
-              positions, centers, radii, safety_radius, stop_distance, brake, thrust,
-              targets):
+def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, blend_speed,
+              speed, offsets, velocity_gain, max_accel, max_tilt_tan, attitude_gain, max_rate,
+              mass, gravity, positions, centers, radii, safety_radius, stop_distance, brake,
+              thrust, targets):
     """The baseline's loops above the rate loop, one vehicle at a time (a few dozen NumPy
     calls on (N, 3) arrays cost ~0.3 ms for one vehicle): the line of sight from the
-    observation, ``χ_d = χ - π χ_e`` (exact at any speed, as χ_e is measured from χ) at the
+    observation, ``χ_d = χ - π χ_e`` (exact at any speed, as χ_e is measured from χ, blended
+    at ``blend_speed`` as the observation's) at the
     ``observed`` look-ahead, moved to ``lookahead`` (SPEC §4: χ_d = χ_p + atan2(-e, Δ),
     υ_d = υ_p + atan2(h, |(e, Δ)|)) and turned by the offsets; the velocity loop,
     acceleration- and tilt-limited; the geometric attitude error
@@ -373,7 +381,7 @@ def _fly_rows(nav, chi_index, ups_index, e_index, h_index, observed, lookahead, 
         _rotation(nav[n, 6], nav[n, 7], nav[n, 8], rot)
         for i in range(3):
             v[i] = rot[i, 0] * nav[n, 0] + rot[i, 1] * nav[n, 1] + rot[i, 2] * nav[n, 2]
-        course, elevation = azimuth_elevation(v[0], v[1], v[2])
+        course, elevation = vehicle_course(v[0], v[1], v[2], nav[n, 8], blend_speed)
         chi = course - np.pi * nav[n, chi_index]
         ups = elevation - np.pi * nav[n, ups_index]
         if lookahead != observed:  # else the same bits as before this option existed

@@ -4,6 +4,12 @@ Signs: the cross-track error e > 0 when the vehicle is to the *right* of the pat
 vertical-track error h > 0 when it is *below* (NED z is down). The desired course and
 elevation steer back: ``χ_r = atan2(-e, Δ)``, ``υ_r = atan2(h, sqrt(e² + Δ²))``.
 The course and elevation errors are ``ssa(χ - χ_d) / π`` and ``ssa(υ - υ_d) / π``, in [-1, 1].
+
+The vehicle's course χ and elevation υ are its velocity's (SPEC §4), which is undefined at rest
+and turns by tens of degrees with every small change of a slow velocity: a policy slowed in
+front of an obstacle saw its errors flip sign from one decision to the next and answered each
+with the opposite command (a vertical column: elevation offset +0.6, -1.0, +0.6, ... for 10 s at
+0.5 m/s). :func:`vehicle_course` can blend them towards the heading below a speed instead.
 """
 
 from __future__ import annotations
@@ -88,9 +94,25 @@ def _frenet_rows(d, azimuth, elevation, out):
 
 
 @numba.njit(cache=True)
-def _course_rows(v, course, elevation):
+def vehicle_course(vx, vy, vz, yaw, blend_speed):
+    """Course and elevation of a vehicle of NED velocity (vx, vy, vz) and yaw: its velocity's
+    (SPEC §4) or, below ``blend_speed`` > 0 (m/s), those of ``v + (blend_speed - |v|) h``,
+    ``h`` the level heading (cos ψ, sin ψ, 0): the heading at rest, the velocity's from
+    ``blend_speed`` up, continuous in between. (No continuous blend can be regular
+    everywhere: this one is undefined flying backwards at ``blend_speed / 2``.)"""
+    if blend_speed > 0.0:
+        missing = blend_speed - math.sqrt(vx * vx + vy * vy + vz * vz)
+        if missing > 0.0:
+            vx += missing * math.cos(yaw)
+            vy += missing * math.sin(yaw)
+    return azimuth_elevation(vx, vy, vz)
+
+
+@numba.njit(cache=True)
+def _course_rows(v, yaw, blend_speed, course, elevation):
     for i in range(v.shape[0]):
-        course[i], elevation[i] = azimuth_elevation(v[i, 0], v[i, 1], v[i, 2])
+        course[i], elevation[i] = vehicle_course(v[i, 0], v[i, 1], v[i, 2], yaw[i],
+                                                 blend_speed)
 
 
 @numba.njit(cache=True)
@@ -116,12 +138,27 @@ def serret_frenet_errors(
     return out
 
 
-def course_and_elevation(velocity_ned: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Course χ = atan2(ẏ, ẋ) and flight-path elevation υ = atan2(-ż, |(ẋ, ẏ)|), rad."""
+def course_and_elevation(
+    velocity_ned: np.ndarray, yaw: np.ndarray | None = None, blend_speed: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Course χ = atan2(ẏ, ẋ) and flight-path elevation υ = atan2(-ż, |(ẋ, ẏ)|) (N,) of N
+    velocities (N, 3), rad; with ``blend_speed`` > 0, blended towards the ``yaw`` (N,) below
+    it (:func:`vehicle_course`)."""
     v = np.asarray(velocity_ned, dtype=float)
     course, elevation = np.empty(len(v)), np.empty(len(v))
-    _course_rows(v, course, elevation)
+    _course_rows(v, _yaw_for(yaw, blend_speed, len(v)), float(blend_speed), course, elevation)
     return course, elevation
+
+
+def _yaw_for(yaw: np.ndarray | None, blend_speed: float, n: int) -> np.ndarray:
+    """The yaw (N,) a blend needs, checked (zeros when there is no blend)."""
+    if not blend_speed >= 0:
+        raise ValueError(f'blend_speed must be >= 0, got {blend_speed}')
+    if blend_speed == 0:
+        return np.zeros(n)
+    if yaw is None:
+        raise ValueError('a course blend (blend_speed > 0) needs the yaw')
+    return np.asarray(yaw, dtype=float)
 
 
 def lookahead_errors(
@@ -143,8 +180,9 @@ def lookahead_errors(
 
 
 @numba.njit(cache=True)
-def _track(knots, cubics, length, last, rows, position, velocity, s_hint, seed_point,
-           seed_tangent, deltas, s_out, eps, chi, ups, azimuth, elevation, point, tangent):
+def _track(knots, cubics, length, last, rows, position, velocity, yaw, blend_speed, s_hint,
+           seed_point, seed_tangent, deltas, s_out, eps, chi, ups, azimuth, elevation, point,
+           tangent):
     for i in range(position.shape[0]):
         x, y, z = position[i, 0], position[i, 1], position[i, 2]
         if seed_point.shape[0]:  # p(s) and p'(s) at the hint, from the last call
@@ -157,7 +195,8 @@ def _track(knots, cubics, length, last, rows, position, velocity, s_hint, seed_p
         px, py, pz, tx, ty, tz = point_and_tangent(knots, cubics, length, last, rows[i], s)
         az, el = azimuth_elevation(tx, ty, tz)
         along, e, h = _frenet(x - px, y - py, z - pz, az, el)
-        course, climb = azimuth_elevation(velocity[i, 0], velocity[i, 1], velocity[i, 2])
+        course, climb = vehicle_course(velocity[i, 0], velocity[i, 1], velocity[i, 2], yaw[i],
+                                       blend_speed)
         for k in range(deltas.shape[0]):
             chi[i, k], ups[i, k] = _lookahead(course, climb, az, el, e, h, deltas[k])
         s_out[i], azimuth[i], elevation[i] = s, az, el
@@ -173,6 +212,8 @@ def track(
     s_hint: np.ndarray,
     lookaheads: tuple[float, ...] = LOOKAHEADS_M,
     previous: Tracking | None = None,
+    yaw: np.ndarray | None = None,
+    blend_speed: float = 0.0,
 ) -> Tracking:
     """Closest point, path errors and look-ahead errors of N vehicles.
 
@@ -184,6 +225,9 @@ def track(
         lookaheads: Δ values, m.
         previous: the tracking at ``s_hint`` (the last call's), if there is one: its path
             point and tangent save evaluating them again (the result is the same).
+        yaw (ndarray (N,)), blend_speed: the course the errors are measured from blends
+            towards the yaw below ``blend_speed`` (m/s; 0: the velocity's, SPEC §4), as in
+            :func:`vehicle_course`.
     """
     # One Gauss-Newton iteration per call: seeded by the previous step's s (< 0.3 m behind),
     # the lag it leaves is about κ d δ / (1 - κ d) for curvature κ, distance d and step δ,
@@ -198,8 +242,8 @@ def track(
     chi_e, ups_e = np.empty((n, k)), np.empty((n, k))
     azimuth, elevation = np.empty(n), np.empty(n)
     point, tangent = np.empty((n, 3)), np.empty((n, 3))
-    _track(*path.arrays, rows, position,
-           np.asarray(velocity_ned, dtype=float), s_hint, *seed,
+    _track(*path.arrays, rows, position, np.asarray(velocity_ned, dtype=float),
+           _yaw_for(yaw, blend_speed, n), float(blend_speed), s_hint, *seed,
            np.asarray(lookaheads, dtype=float), s, eps, chi_e, ups_e, azimuth, elevation,
            point, tangent)
     return Tracking(

@@ -70,16 +70,19 @@ def observe_navigation(
     lookaheads: tuple[float, ...],
     previous: Tracking | None = None,
     euler: np.ndarray | None = None,
+    course_blend_speed: float = 0.0,
 ) -> tuple[Tracking, np.ndarray]:
     """The tracking and the navigation vector (N, 17) of N packed states ``x`` (N, 13).
     ``previous`` is the last step's tracking, which seeds the closest-point search; None at
     the start of an episode, where the search starts at s = 0. ``euler`` (N, 3) are the
-    states' Euler angles if the caller has them already (the LIDAR needs them too)."""
+    states' Euler angles if the caller has them already (the LIDAR needs them too).
+    ``course_blend_speed``: :attr:`SimConfig.course_blend_speed`."""
     quat = x[:, dynamics.QUATERNION]
     velocity_ned = frames.rotate(quat, x[:, dynamics.VELOCITY])
     s_hint = np.zeros(len(x)) if previous is None else previous.s
-    tracking = track(path, x[:, dynamics.POSITION], velocity_ned, s_hint, lookaheads, previous)
     euler = frames.quat_to_euler(quat) if euler is None else euler
+    tracking = track(path, x[:, dynamics.POSITION], velocity_ned, s_hint, lookaheads, previous,
+                     euler[:, 2], course_blend_speed)
     return tracking, navigation(x[:, dynamics.VELOCITY.start:], euler, tracking)
 
 
@@ -96,13 +99,14 @@ def observe(
     max_range: float,
     previous: Tracking | None = None,
     euler: np.ndarray | None = None,
+    course_blend_speed: float = 0.0,
 ) -> tuple[Tracking, np.ndarray, np.ndarray]:
     """The observation of N packed states ``x`` (N, 13) with LIDAR ranges (N, H, W):
     (tracking, navigation (N, 17), closeness (N, 1, H, W) float32), from
     :func:`observe_navigation` and :func:`lidar_grid`. The simulator and the ROS policy node
     both build it from these, so a policy sees the same numbers in training and on the
     twin."""
-    tracking, nav = observe_navigation(path, x, lookaheads, previous, euler)
+    tracking, nav = observe_navigation(path, x, lookaheads, previous, euler, course_blend_speed)
     return tracking, nav, lidar_grid(ranges, max_range)
 
 

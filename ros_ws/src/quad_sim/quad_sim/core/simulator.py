@@ -203,7 +203,7 @@ class BatchSimulator:
         tracking, nav, grid = observe(
             self.paths if full else self.paths.take(rows), x, ranges,
             self.config.lookaheads, self.config.lidar.max_range,
-            self.tracking if full else None, euler,
+            self.tracking if full else None, euler, self.config.course_blend_speed,
         )
         self.ranges[rows] = ranges
         self.closeness[rows] = grid

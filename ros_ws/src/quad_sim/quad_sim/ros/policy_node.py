@@ -96,7 +96,8 @@ class PolicyNode(Node):
         elif trained is not None:
             # What its actions mean too: the scaling of its action space.
             scaling = {'velocity_command', 'rate_command'} & {trained.action}
-            for field in ('action', 'decision_interval', 'observe_action', *scaling):
+            for field in ('action', 'decision_interval', 'observe_action', 'course_blend_speed',
+                          *scaling):
                 if getattr(trained, field) != getattr(self.config, field):
                     raise ValueError(
                         f'controller {name} was trained with {field} '
@@ -177,7 +178,8 @@ class PolicyNode(Node):
             self.first_tick = tick
         self.last_tick = tick
         self.tracking, nav = observe_navigation(self.path, x[None], self.config.lookaheads,
-                                                self.tracking)
+                                                self.tracking,
+                                                course_blend_speed=self.config.course_blend_speed)
         self.prepared = (key, (x, nav, tick - self.first_tick))
         return self.prepared[1]
 
