@@ -8,7 +8,10 @@ its model card (preset, steps, wall time, hardware, the evaluation table, the tr
 ``--runs`` lists the run folders whose TensorBoard logs and metadata make up the training
 (a run resumed into a new folder has two); by default the model's own run folder. Where
 earlier runs of a lineage are no longer on disk, ``--prior-hours`` adds their wall time and
-``--history`` says in the card what they were.
+``--history`` says in the card what they were. ``--set FIELD=VALUE`` (SimConfig fields, YAML
+values) ships a policy to fly with a setting its training did not have, e.g.
+``--set course_blend_speed=2.0``: the shipped ``config.yaml`` and ``sim.yaml`` carry it, and
+the card says so.
 """
 
 from __future__ import annotations
@@ -112,7 +115,15 @@ def main() -> None:
                         help='wall time of earlier runs of the lineage not in --runs')
     parser.add_argument('--history', default='',
                         help='a sentence for the card on how the training went (earlier runs)')
+    parser.add_argument('--set', nargs='+', default=[], metavar='FIELD=VALUE',
+                        help='SimConfig fields to fly with that the training did not have')
     args = parser.parse_args()
+    changes = {}
+    for item in args.set:
+        field, sep, value = item.partition('=')
+        if not sep:
+            parser.error(f'--set takes FIELD=VALUE, got {item!r}')
+        changes[field] = yaml.safe_load(value)
     runs = args.runs or [args.model.parent if (args.model.parent / 'config.yaml').is_file()
                          else args.model.parent.parent]
     out = Path('policies') / args.name
@@ -120,7 +131,9 @@ def main() -> None:
     stats = Path(str(args.model.with_suffix('')) + '_vecnormalize.pkl')
     shutil.copy(args.model, out / 'model.zip')
     shutil.copy(stats, out / 'model_vecnormalize.pkl')
-    shutil.copy(runs[-1] / 'config.yaml', out / 'config.yaml')
+    run_config = yaml.safe_load((runs[-1] / 'config.yaml').read_text())
+    run_config['sim'] = {**run_config.get('sim', {}), **changes}
+    (out / 'config.yaml').write_text(yaml.safe_dump(run_config, sort_keys=False))
     controller = PolicyController(out / 'model.zip')
     config = controller.sim_config
     # The simulator config of the policy's last curriculum stage, for the twin's nodes (their
@@ -142,6 +155,9 @@ def main() -> None:
     wall = lineage_wall_time(runs, metadata, steps) + 3600 * args.prior_hours
     everything = sum(m['wall_time_s'] for m in metadata) + 3600 * args.prior_hours
     history = f'\n  {args.history}' if args.history else ''
+    if changes:
+        history += ('\n- flies with, unlike its training (`config.yaml` has it under `sim`): '
+                    + ', '.join(f'`{k}: {v}`' for k, v in changes.items()))
     plot_curve(runs, out / 'training_curve.png', steps,
                'environment steps' if interval == 1 else f'decisions ({interval} steps each)')
     machine = metadata[-1]['machine']

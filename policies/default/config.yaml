@@ -172,6 +172,7 @@ sim:
     brake: 3.0
   decision_interval: 10
   observe_action: true
+  course_blend_speed: 2.0
 policy:
   extractor: flat
   pi:

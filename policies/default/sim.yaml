@@ -56,3 +56,4 @@ velocity_command:
   brake: 3.0
 decision_interval: 10
 observe_action: true
+course_blend_speed: 2.0

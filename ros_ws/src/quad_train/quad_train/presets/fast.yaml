@@ -35,7 +35,11 @@ n_envs: 64
 #   and of the dead end's cup): the shipped policy is the 20.5 M checkpoint, picked over
 #   20.5-22.5 M on episodes of seeds 2000 and 3000. The stages before it ran before the
 #   autopilot's heading limit (at most 90° from the yaw at a time), so a run of this preset
-#   retraces the lineage, not its bits.
+#   retraces the lineage, not its bits;
+# - shipped to fly with course_blend_speed 2.0, which no stage trained with (session 10: the
+#   course errors measured from a course blended towards the heading below 2 m/s; from the
+#   velocity's, they flipped at every decision when an obstacle had slowed the vehicle, and so
+#   did its commands): `scripts/ship_policy.py ... --set course_blend_speed=2.0`.
 stages:
   - {scenarios: [3d, 3d-offset, 3d-obstacles, 3d-walls], weights: [0.15, 0.35, 0.3, 0.2],
      steps: 9000000}
