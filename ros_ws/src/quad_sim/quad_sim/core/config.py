@@ -24,6 +24,7 @@ from quad_sim.core.control import VelocityCommand
 from quad_sim.core.dynamics import Model
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.guidance import LOOKAHEADS_M
+from quad_sim.core.guidance import checked_blend_speed
 from quad_sim.core.lidar import LidarConfig
 from quad_sim.core.reward import RewardConfig
 
@@ -167,8 +168,7 @@ class SimConfig:
             raise ValueError(f'action must be one of {ACTIONS}, got {self.action!r}')
         if self.model not in ('rigid_body', 'thesis'):
             raise ValueError(f"model must be 'rigid_body' or 'thesis', got {self.model!r}")
-        if not self.course_blend_speed >= 0:
-            raise ValueError(f'course_blend_speed must be >= 0, got {self.course_blend_speed}')
+        checked_blend_speed(self.course_blend_speed, 'course_blend_speed')
         if self.reward.lookahead not in self.lookaheads:
             raise ValueError(
                 f'reward.lookahead {self.reward.lookahead} must be one of the lookaheads '

@@ -25,6 +25,7 @@ import numpy as np
 
 from quad_sim.core import frames
 from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.guidance import checked_blend_speed
 from quad_sim.core.guidance import ssa_scalar
 from quad_sim.core.guidance import vehicle_course
 from quad_sim.core.observation import NAVIGATION_INDEX
@@ -253,9 +254,7 @@ class BaselineController:
         self.action = action
         self.rate_command = rate_command
         self.velocity_command = velocity_command
-        if not course_blend_speed >= 0:
-            raise ValueError(f'course_blend_speed must be >= 0, got {course_blend_speed}')
-        self.course_blend_speed = float(course_blend_speed)
+        self.course_blend_speed = checked_blend_speed(course_blend_speed, 'course_blend_speed')
         tag = f'{gains.lookahead:g}'
         self._chi = NAVIGATION_INDEX[f'chi_e_{tag}']
         self._ups = NAVIGATION_INDEX[f'upsilon_e_{tag}']

@@ -150,11 +150,17 @@ def course_and_elevation(
     return course, elevation
 
 
+def checked_blend_speed(value: float, name: str = 'blend_speed') -> float:
+    """A course blend speed (m/s, 0: none) as a float; ValueError naming ``name`` unless
+    it is >= 0."""
+    if not value >= 0:
+        raise ValueError(f'{name} must be >= 0, got {value}')
+    return float(value)
+
+
 def _yaw_for(yaw: np.ndarray | None, blend_speed: float, n: int) -> np.ndarray:
     """The yaw (N,) a blend needs, checked (zeros when there is no blend)."""
-    if not blend_speed >= 0:
-        raise ValueError(f'blend_speed must be >= 0, got {blend_speed}')
-    if blend_speed == 0:
+    if checked_blend_speed(blend_speed) == 0:
         return np.zeros(n)
     if yaw is None:
         raise ValueError('a course blend (blend_speed > 0) needs the yaw')
