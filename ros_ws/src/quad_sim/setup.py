@@ -13,6 +13,7 @@ setup(
     name=package_name,
     version='0.5.0',
     packages=find_packages(exclude=['test']),
+    package_data={'quad_sim': ['profiles/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -17,6 +17,7 @@ from quad_sim.core.config import SimConfig
 from quad_sim.core.config import from_mapping
 from quad_sim.core.config import load_yaml
 from quad_sim.core.config import to_mapping
+from quad_sim.core.disturbances import Disturbances
 from quad_sim.core.reward import RewardConfig
 from quad_sim.core.scenarios import ScenarioMix
 from quad_sim.core.scenarios import get_scenario
@@ -179,10 +180,12 @@ class TrainConfig:
         """The simulator config a policy of this run flies with after ``steps`` steps: that of
         the stage its last step fell in, but for the safety radius, which stays the task's
         (docs/model.md §7) whatever margin the training kept, so that a policy is judged,
-        and flies the twin, by the same rule as any other."""
+        and flies the twin, by the same rule as any other; and in the ideal world, which
+        the tools change with a profile."""
         sim = self.sim_at(self.stage_at(max(steps - 1, 0)))
         reward = dataclasses.replace(sim.reward, safety_radius=RewardConfig.safety_radius)
-        return dataclasses.replace(sim, reward=reward)
+        # The world is chosen where a policy flies (evaluate --profile), not carried with it.
+        return dataclasses.replace(sim, reward=reward, disturbances=Disturbances())
 
     def ppo_at(self, stage: int) -> PPOConfig:
         """The PPO hyper-parameters of stage ``stage``: ``ppo`` with the changes of every

@@ -16,8 +16,8 @@ from gymnasium.utils import seeding
 
 from quad_sim.controllers import Controller
 from quad_sim.core import metrics
+from quad_sim.core.clock import DecisionClock
 from quad_sim.core.config import SimConfig
-from quad_sim.core.decisions import DecisionClock
 from quad_sim.core.scenarios import BUILTIN
 from quad_sim.core.scenarios import TRAINING
 from quad_sim.core.scenarios import UNSEEN
@@ -191,8 +191,11 @@ def write_report(
 
     out_dir.mkdir(parents=True, exist_ok=True)
     files = [out_dir / 'results.json', out_dir / 'results.md']
-    files[0].write_text(json.dumps({n: r.metrics for n, r in results.items()}, indent=2) + '\n')
-    files[1].write_text(f'# Evaluation: {label}\n\n{results_table(results, label)}\n')
+    profile = config.disturbances.name
+    files[0].write_text(json.dumps({n: {**r.metrics, 'profile': profile}
+                                    for n, r in results.items()}, indent=2) + '\n')
+    files[1].write_text(f'# Evaluation: {label}, profile {profile}\n\n'
+                        f'{results_table(results, label)}\n')
     series = {n: (r.ape_mean, r.ape_std) for n, r in results.items()}
     files.append(plots.save(plots.ape_figure(series, config.params.step_size),
                             out_dir / 'ape.png'))

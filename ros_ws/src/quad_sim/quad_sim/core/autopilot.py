@@ -7,13 +7,15 @@ geometric attitude loop fly a velocity relative to the path's line of sight
 it is on. :func:`actions_to_forces` is the one dispatch from an action space to rotor forces
 that the simulator, the env and the twin's nodes all use.
 
-The loops read only the navigation observation, exactly what a policy sees, so they run
-wherever a policy does. They recover the line of sight from the observed course error,
-``χ_d = χ - π χ_e`` (``χ`` from the body velocity and the attitude).
+The loops read only the vehicle side's :class:`~quad_sim.core.sensing.Sensing` (the
+navigation observation of the state estimate, and the LIDAR's returns for collision
+prevention), so they run wherever a policy does. They recover the line of sight from the
+observed course error, ``χ_d = χ - π χ_e`` (``χ`` from the body velocity and the attitude).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -27,14 +29,13 @@ from quad_sim.core.actions import RateCommand
 from quad_sim.core.actions import VelocityCommand
 from quad_sim.core.actions import action_to_forces
 from quad_sim.core.actions import checked_actions
-from quad_sim.core.collision_prevention import NO_OBSTACLES
-from quad_sim.core.collision_prevention import Obstacles
 from quad_sim.core.collision_prevention import cap_velocity
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.guidance import checked_blend_speed
 from quad_sim.core.guidance import ssa_scalar
 from quad_sim.core.guidance import vehicle_course
 from quad_sim.core.observation import NAVIGATION_INDEX
+from quad_sim.core.sensing import Sensing
 
 
 def mix(thrust: np.ndarray, moments: np.ndarray, params: QuadParams = QuadParams()) -> np.ndarray:
@@ -82,6 +83,17 @@ class AutopilotGains:
     """Limit of the body-rate targets, rad/s."""
     lookahead: float = 3.0
     """Which look-ahead's errors the line of sight is recovered from, m."""
+    velocity_integral: float = 0.0
+    """Integral gain of the velocity loop, 1/s² (0: a P loop). A real airframe's mass, thrust
+    and drag are not the nominal ones the loop assumes; the integral takes up what they
+    leave, as PX4's ``MPC_XY_VEL_I_ACC`` / ``MPC_Z_VEL_I_ACC`` do."""
+
+    def __post_init__(self) -> None:
+        for name in ('cruise_speed', 'velocity_gain', 'max_accel', 'max_tilt_deg',
+                     'attitude_gain', 'rate_gain', 'max_rate', 'lookahead',
+                     'velocity_integral'):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f'autopilot.{name} must be >= 0, got {getattr(self, name)}')
 
 
 class _NavIndex(NamedTuple):
@@ -109,6 +121,14 @@ class _Loop(NamedTuple):
     gravity: float
     brake: float
     """Collision prevention's planned deceleration, m/s²."""
+    safety_radius: float
+    """Collision prevention's margin from each return, m."""
+    integral_gain: float
+    """The velocity loop's integral gain, 1/s²."""
+    integral_limit: float
+    """Bound of each component of the velocity loop's integral, m/s²."""
+    dt: float
+    """Step, s."""
 
 
 class Autopilot:
@@ -120,6 +140,8 @@ class Autopilot:
         velocity_command: what ``velocity_command`` actions mean (and collision prevention).
         course_blend_speed: the observation's (:attr:`SimConfig.course_blend_speed`): the
             course its errors are measured from, which the line of sight is recovered with.
+        safety_radius: collision prevention's margin from each LIDAR return, m (the
+            collision rule's, :attr:`RewardConfig.safety_radius`).
     """
 
     def __init__(
@@ -128,6 +150,7 @@ class Autopilot:
         gains: AutopilotGains = AutopilotGains(),
         velocity_command: VelocityCommand = VelocityCommand(),
         course_blend_speed: float = 0.0,
+        safety_radius: float = 0.0,
     ) -> None:
         self.params = params
         self.gains = gains
@@ -141,29 +164,37 @@ class Autopilot:
         self._loop = _Loop(gains.lookahead, self.course_blend_speed, gains.velocity_gain,
                            gains.max_accel, np.tan(np.radians(gains.max_tilt_deg)),
                            gains.attitude_gain, gains.max_rate, params.mass, params.gravity,
-                           velocity_command.brake)
+                           velocity_command.brake, safety_radius, gains.velocity_integral,
+                           0.5 * gains.max_accel, params.step_size)
 
     @classmethod
-    def for_config(cls, config, gains: AutopilotGains = AutopilotGains()) -> Autopilot:
-        """The autopilot of a :class:`~quad_sim.core.config.SimConfig`."""
-        return cls(config.params, gains, config.velocity_command, config.course_blend_speed)
+    def for_config(cls, config) -> Autopilot:
+        """The autopilot of a :class:`~quad_sim.core.config.SimConfig` (its gains, actions
+        and collision rule)."""
+        return _autopilot(config)
 
     def fly(self, navigation: np.ndarray, speed: np.ndarray, offsets: np.ndarray,
-            lookahead: float, obstacles: Obstacles | None = None
-            ) -> tuple[np.ndarray, np.ndarray]:
+            lookahead: float, sensing: Sensing | None = None,
+            integral: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Collective force (N,) (negative lifts) and rate targets (N, 3) that fly ``speed``
         (N,) along the line of sight of look-ahead ``lookahead`` (m) turned by course,
         elevation and heading ``offsets`` (N, 3) rad, at navigation observations (N, 17);
-        with ``obstacles``, through collision prevention."""
+        with ``sensing``, through collision prevention from its LIDAR returns. ``integral``
+        (N, 3), the velocity loop's integral, is advanced in place (None: from zero, not
+        kept)."""
         nav = np.asarray(navigation, dtype=float)
-        thrust, targets = np.empty(len(nav)), np.empty((len(nav), 3))
-        stop = -1.0 if obstacles is None else self.velocity_command.stop_distance  # < 0: off
-        obstacles = NO_OBSTACLES if obstacles is None else obstacles
-        _fly_rows(nav, self._index, self._loop, lookahead, speed, offsets,
-                  np.asarray(obstacles.positions, dtype=float),
-                  np.asarray(obstacles.centers, dtype=float),
-                  np.asarray(obstacles.radii, dtype=float), obstacles.safety_radius, stop,
-                  thrust, targets)
+        n = len(nav)
+        thrust, targets = np.empty(n), np.empty((n, 3))
+        if sensing is None:
+            stop, position, returns, hit = -1.0, np.zeros((n, 3)), _NONE, _NO_HIT  # < 0: off
+        else:
+            stop = self.velocity_command.stop_distance
+            position = np.asarray(sensing.estimate, dtype=float)[:, 0:3]
+            returns, hit = sensing.returns, sensing.hit
+        if integral is None:
+            integral = np.zeros((n, 3))
+        _fly_rows(nav, self._index, self._loop, lookahead, speed, offsets, position, returns,
+                  hit, stop, integral, thrust, targets)
         return thrust, targets
 
     def rotor_forces(
@@ -174,49 +205,49 @@ class Autopilot:
         return mix(thrust, rate_control(rates, targets, self.gains.rate_gain, self.params),
                    self.params)
 
-    def velocity_forces(
-        self, action: np.ndarray, navigation: np.ndarray, obstacles: Obstacles | None = None
-    ) -> np.ndarray:
-        """Rotor forces (N, 4) for ``velocity_command`` actions (N, 4) at navigation
-        observations (N, 17); collision prevention, where on, needs the ``obstacles`` around
-        the vehicles.
-
-        Raises:
-            ValueError: collision prevention is on and no obstacles are given.
-        """
+    def velocity_forces(self, action: np.ndarray, sensing: Sensing,
+                        integral: np.ndarray | None = None) -> np.ndarray:
+        """Rotor forces (N, 4) for ``velocity_command`` actions (N, 4) from the vehicles'
+        ``sensing``: its navigation observations, and its LIDAR returns where collision
+        prevention is on. ``integral``: see :meth:`fly`."""
         action = checked_actions(action)
         c = self.velocity_command
         lookahead = self.gains.lookahead if c.lookahead is None else c.lookahead
-        if c.stop_distance is None:
-            obstacles = None
-        elif obstacles is None:
-            raise ValueError('velocity_command.stop_distance (collision prevention) needs the '
-                             'obstacles around the vehicles')
-        nav = np.asarray(navigation, dtype=float)
+        nav = np.asarray(sensing.navigation, dtype=float)
+        avoid = sensing if c.stop_distance is not None else None
         return self.rotor_forces(nav, *self.fly(nav, c.speed(action[:, 0]), c.offsets(action),
-                                                lookahead, obstacles))
+                                                lookahead, avoid, integral))
+
+
+_NONE = np.zeros((0, 0, 3))
+_NO_HIT = np.zeros((0, 0), dtype=bool)
+
+
+@functools.lru_cache(maxsize=16)
+def _autopilot(config) -> Autopilot:
+    return Autopilot(config.params, config.autopilot, config.velocity_command,
+                     config.course_blend_speed, config.reward.safety_radius)
 
 
 def actions_to_forces(
-    actions: np.ndarray, x: np.ndarray, navigation: np.ndarray, config,
-    obstacles: Obstacles | None = None,
+    actions: np.ndarray, sensing: Sensing, config, integral: np.ndarray | None = None,
 ) -> np.ndarray:
     """Rotor forces (N, 4) of policy actions (N, 4) in [-1, 1], as ``config.action`` (a
-    :class:`~quad_sim.core.config.SimConfig`) says, at packed states ``x`` (N, 13) (whose body
-    rates ``rate_command`` uses) and their navigation observations (N, 17) (which
-    ``velocity_command`` steers by); collision prevention, where on, needs the ``obstacles``
-    around the vehicles."""
+    :class:`~quad_sim.core.config.SimConfig`) says, from the vehicles' ``sensing``: the
+    estimated body rates (``rate_command``), the navigation observation and the LIDAR's
+    returns (``velocity_command``, with its velocity loop's ``integral``, advanced in
+    place)."""
     if config.action == 'rate_command':
-        return rate_command_to_forces(actions, x[:, dynamics.ANGULAR_VELOCITY],
+        return rate_command_to_forces(actions, sensing.estimate[:, dynamics.ANGULAR_VELOCITY],
                                       config.rate_command, config.params)
     if config.action == 'velocity_command':
-        return Autopilot.for_config(config).velocity_forces(actions, navigation, obstacles)
+        return Autopilot.for_config(config).velocity_forces(actions, sensing, integral)
     return action_to_forces(actions, config.params)
 
 
 @numba.njit(cache=True)
-def _fly_rows(nav, index, loop, lookahead, speed, offsets, positions, centers, radii,
-              safety_radius, stop_distance, thrust, targets):
+def _fly_rows(nav, index, loop, lookahead, speed, offsets, positions, returns, hit,
+              stop_distance, integral, thrust, targets):
     """The loops above the rate loop, one vehicle at a time (a few dozen NumPy calls on
     (N, 3) arrays cost ~0.3 ms for one vehicle): the line of sight from the observation,
     ``χ_d = χ - π χ_e`` (exact at any speed, as χ_e is measured from χ, blended at the
@@ -225,8 +256,9 @@ def _fly_rows(nav, index, loop, lookahead, speed, offsets, positions, centers, r
     the offsets; the velocity loop, acceleration- and tilt-limited; the geometric attitude
     error ``e_R = ½ vee(R_dᵀ R - Rᵀ R_d)`` (Lee et al. 2010) of the attitude that gives that
     force facing the heading. Scalar code: NumPy's matrix products need SciPy in Numba. With
-    ``stop_distance`` >= 0, the velocity towards the spheres (``radii`` 0: none) is capped
-    (:func:`~quad_sim.core.collision_prevention.cap_velocity`)."""
+    ``stop_distance`` >= 0, the velocity towards the LIDAR's returns is capped
+    (:func:`~quad_sim.core.collision_prevention.cap_velocity`); with an integral gain, the
+    velocity loop's ``integral`` (N, 3) advances."""
     rot = np.empty((3, 3))
     desired = np.empty((3, 3))
     v = np.empty(3)
@@ -259,10 +291,15 @@ def _fly_rows(nav, index, loop, lookahead, speed, offsets, positions, centers, r
         wanted[1] = speed[n] * np.cos(ups) * np.sin(chi)
         wanted[2] = -speed[n] * np.sin(ups)
         if stop_distance >= 0.0:
-            cap_velocity(positions[n], wanted, centers[n], radii[n], safety_radius,
+            cap_velocity(positions[n], wanted, returns[n], hit[n], loop.safety_radius,
                          stop_distance, loop.brake)
         for i in range(3):
-            force[i] = loop.velocity_gain * (wanted[i] - v[i])
+            error = wanted[i] - v[i]
+            force[i] = loop.velocity_gain * error
+            if loop.integral_gain > 0.0:
+                integral[n, i] = min(max(integral[n, i] + loop.integral_gain * error * loop.dt,
+                                         -loop.integral_limit), loop.integral_limit)
+                force[i] += integral[n, i]
         norm = np.sqrt(force[0] ** 2 + force[1] ** 2 + force[2] ** 2)
         limit = min(1.0, loop.max_accel / max(norm, 1e-9))
         # Specific force the rotors must produce (NED): a - g e_z, tilt-limited.

@@ -55,10 +55,10 @@ class BaselineController:
         self.autopilot = Autopilot(params, gains, velocity_command, course_blend_speed)
 
     @classmethod
-    def for_config(cls, config, gains: AutopilotGains = AutopilotGains()) -> BaselineController:
-        """The baseline for a :class:`~quad_sim.core.config.SimConfig`: its vehicle and its
-        action space."""
-        return cls(config.params, gains, config.action, config.rate_command,
+    def for_config(cls, config) -> BaselineController:
+        """The baseline for a :class:`~quad_sim.core.config.SimConfig`: its vehicle, its
+        autopilot's tuning and its action space."""
+        return cls(config.params, config.autopilot, config.action, config.rate_command,
                    config.velocity_command, config.course_blend_speed)
 
     def commands(self, navigation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -22,6 +22,8 @@ import yaml
 from quad_sim.core.actions import ACTIONS
 from quad_sim.core.actions import RateCommand
 from quad_sim.core.actions import VelocityCommand
+from quad_sim.core.autopilot import AutopilotGains
+from quad_sim.core.disturbances import Disturbances
 from quad_sim.core.dynamics import Model
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.guidance import LOOKAHEADS_M
@@ -64,6 +66,8 @@ def _convert(value: Any, hint: Any, where: str) -> Any:  # noqa: C901 (one case 
             raise ValueError(f'{where}: {value!r} is not one of {typing.get_args(hint)}')
         return value
     if dataclasses.is_dataclass(hint):
+        if isinstance(value, str) and hasattr(hint, 'from_name'):
+            return hint.from_name(value)  # a named profile (Disturbances)
         if not isinstance(value, Mapping):
             raise ValueError(f'{where}: expected a mapping, got {value!r}')
         return from_mapping(hint, value, where)
@@ -166,6 +170,11 @@ class SimConfig:
     """Scaling of ``rate_command`` actions."""
     velocity_command: VelocityCommand = VelocityCommand()
     """Scaling of ``velocity_command`` actions."""
+    autopilot: AutopilotGains = AutopilotGains()
+    """Tuning of the autopilot's loops (and the baseline's cruise speed)."""
+    disturbances: Disturbances = Disturbances()
+    """Wind, drag, model error, sensor noise and latency (docs/model.md §13); the default is
+    the ideal world (the ``ideal`` profile)."""
     decision_interval: int = 1
     """Steps per decision: a controller's action is held for this many steps (the inner loops
     still run at every step, on the state of that step). One step of the Gymnasium envs is
@@ -198,10 +207,18 @@ class SimConfig:
 
     @property
     def prevents_collisions(self) -> bool:
-        """Whether its actions fly through collision prevention, which needs the obstacles
+        """Whether its actions fly through collision prevention, from the LIDAR's returns
         (:attr:`VelocityCommand.stop_distance`)."""
         return (self.action == 'velocity_command'
                 and self.velocity_command.stop_distance is not None)
+
+    def with_profile(self, profile: str | Path | Disturbances) -> SimConfig:
+        """This config in another world: a profile's name or file, or its disturbances."""
+        from quad_sim.core.disturbances import load_profile
+
+        if not isinstance(profile, Disturbances):
+            profile = load_profile(profile)
+        return dataclasses.replace(self, disturbances=profile)
 
     @classmethod
     def from_yaml(cls, file: str | Path) -> SimConfig:

@@ -117,11 +117,11 @@ def _check_model(model: str) -> bool:
     return model == 'rigid_body'
 
 
-def _wrench(f1, f2, f3, f4, params: QuadParams) -> tuple:
+def _wrench(f1, f2, f3, f4, lv, lam, inertia) -> tuple:
     """Collective body force Z and the moments over the inertias [L/Ix, M/Iy, N/Iz] of the
-    rotor forces: plain arithmetic, so floats or (N,) rows alike."""
-    lv, lam = params.arm_length, params.yaw_moment_coef
-    ix, iy, iz = params.inertia
+    rotor forces, for arm length ``lv``, drag-moment coefficient ``lam`` and inertias: plain
+    arithmetic, so floats or (N,) rows alike."""
+    ix, iy, iz = inertia
     return (f1 + f2 + f3 + f4, lv * (f4 - f2) / ix, lv * (f3 - f1) / iy,
             lam * (-f1 + f2 - f3 + f4) / iz)
 
@@ -152,22 +152,25 @@ def derivative(
     # at the attitude these Euler angles describe; Θ̇ = T(Θ) ω on top.
     x = QuadState.at_rest(eta[:, :3], eta[:, 3:6]).x
     x[:, VELOCITY.start:] = nu
-    thrust, *ang_accel = _wrench(*forces.T, params)
-    x_dot = np.stack(_packed_derivative(list(x.T), thrust / params.mass, ang_accel, params,
-                                        coriolis), axis=-1)
+    thrust, *ang_accel = _wrench(*forces.T, params.arm_length, params.yaw_moment_coef,
+                                 params.inertia)
+    x_dot = np.stack(_packed_derivative(list(x.T), thrust / params.mass, ang_accel,
+                                        params.gravity, params.inertia, coriolis), axis=-1)
     euler_dot = np.einsum('nij,nj->ni', frames.euler_rate_matrix(eta[:, 3], eta[:, 4]),
                           nu[:, 3:6])
     return np.concatenate((x_dot[:, POSITION], euler_dot), axis=-1), x_dot[:, VELOCITY.start:]
 
 
-def _packed_derivative(s: list, accel_z, ang_accel, params: QuadParams, coriolis: bool) -> list:
+def _packed_derivative(s: list, accel_z, ang_accel, gravity, inertia, coriolis: bool,
+                       air=None) -> list:
     """ẋ of the packed state, component by component.
 
     ``s`` holds the 13 components of x (attitude as a quaternion), ``accel_z`` is Z / m and
     ``ang_accel`` the three moments over the inertias: each an (N,) row for a batch, or a plain
     float for one vehicle. Arithmetic only, so one body of equations serves both: for the
     single env or a ROS node, NumPy's per-call overhead, not arithmetic, is what a step costs,
-    and Python floats cost a fraction of it.
+    and Python floats cost a fraction of it. ``air`` (wind, D, c_D / m) adds the drag of
+    :class:`~quad_sim.core.disturbances.Aero` on the airspeed.
     """
     w, qx, qy, qz, u, v, wz, p, q, r = s[3:]
     # Position rate R v, by v + w t + q_v × t with t = 2 q_v × v.
@@ -176,7 +179,7 @@ def _packed_derivative(s: list, accel_z, ang_accel, params: QuadParams, coriolis
     tz = 2.0 * (qx * v - qy * u)
     hp, hq, hr = 0.5 * p, 0.5 * q, 0.5 * r
     # Gravity along the world z axis seen in the body frame: g times the third row of R.
-    g, g2 = params.gravity, 2.0 * params.gravity
+    g, g2 = gravity, 2.0 * gravity
     du = g2 * (qx * qz - w * qy)
     dv = g2 * (qy * qz + w * qx)
     dw = g - g2 * (qx * qx + qy * qy) + accel_z
@@ -184,8 +187,22 @@ def _packed_derivative(s: list, accel_z, ang_accel, params: QuadParams, coriolis
         du = du - (q * wz - r * v)
         dv = dv - (r * u - p * wz)
         dw = dw - (p * v - q * u)
+    if air is not None:
+        (ax, ay, az), (d1, d2, d3), (c1, c2, c3) = air
+        # The wind in the body frame, Rᵀ w, by w + w0 t' - q_v × t' with t' = -2 q_v × w.
+        sx = -2.0 * (qy * az - qz * ay)
+        sy = -2.0 * (qz * ax - qx * az)
+        sz = -2.0 * (qx * ay - qy * ax)
+        bx = ax + w * sx - (qy * sz - qz * sy)
+        by = ay + w * sy - (qz * sx - qx * sz)
+        bz = az + w * sz - (qx * sy - qy * sx)
+        ru, rv, rw = u - bx, v - by, wz - bz
+        airspeed = (ru * ru + rv * rv + rw * rw) ** 0.5
+        du = du - (d1 + c1 * airspeed) * ru
+        dv = dv - (d2 + c2 * airspeed) * rv
+        dw = dw - (d3 + c3 * airspeed) * rw
     # Euler's equations, I ω̇ = τ - ω × I ω, with I diagonal.
-    ix, iy, iz = params.inertia
+    ix, iy, iz = inertia
     return [
         u + w * tx + qy * tz - qz * ty,
         v + w * ty + qz * tx - qx * tz,
@@ -203,15 +220,24 @@ def _packed_derivative(s: list, accel_z, ang_accel, params: QuadParams, coriolis
     ]
 
 
-def _rk4(s: list, forces, params: QuadParams, coriolis: bool) -> list:
-    """One RK4 step of the components ``s`` (rows or floats) under constant rotor forces."""
-    thrust, *ang_accel = _wrench(*forces, params)
-    accel_z = thrust / params.mass
+def _rk4(s: list, forces, params: QuadParams, coriolis: bool, body=None, air=None) -> list:
+    """One RK4 step of the components ``s`` (rows or floats) under constant rotor forces;
+    ``body`` (mass, arm, λ, Ix, Iy, Iz; rows or floats) stands in for ``params``' values where
+    the airframe is randomised, ``air`` (wind NED (3), rotor drag D (3), parasitic drag c_D
+    over the mass (3)) adds drag on the airspeed."""
+    if body is None:
+        mass, arm, lam = params.mass, params.arm_length, params.yaw_moment_coef
+        inertia = params.inertia
+    else:
+        mass, arm, lam, *inertia = body
+    thrust, *ang_accel = _wrench(*forces, arm, lam, inertia)
+    accel_z = thrust / mass
     dt = params.step_size
     h = 0.5 * dt
 
     def rates(state):
-        return _packed_derivative(state, accel_z, ang_accel, params, coriolis)
+        return _packed_derivative(state, accel_z, ang_accel, params.gravity, inertia, coriolis,
+                                  air)
 
     k1 = rates(s)
     k2 = rates([a + h * b for a, b in zip(s, k1)])
@@ -226,6 +252,8 @@ def step(
     forces: np.ndarray,
     params: QuadParams = QuadParams(),
     model: Model = 'rigid_body',
+    body=None,
+    air=None,
 ) -> np.ndarray:
     """Advance the packed state by one RK4 step of ``params.step_size``.
 
@@ -235,6 +263,10 @@ def step(
             thesis, and held constant over the step.
         params: physical parameters.
         model: ``"rigid_body"`` or ``"thesis"``.
+        body: per-vehicle mass, arm, λ and inertias
+            (:class:`~quad_sim.core.disturbances.Body`), where they differ from ``params``.
+        air: (wind (N, 3) NED m/s, rotor drag D (3,) 1/s, parasitic drag c_D (3,) N/(m/s)²),
+            the wind held over the step; None: no drag.
 
     Returns:
         ndarray (N, 13): the next state, unit quaternion, body rates saturated.
@@ -244,12 +276,28 @@ def step(
     forces = np.minimum(np.maximum(forces, params.force_min), params.force_max)
     # Row by row in Python floats for small batches (frames.ROWS_MAX): a float RK4 step costs
     # ~20 us a vehicle, the NumPy one ~450 us whatever the size up to a few hundred.
-    if 0 < len(x) <= frames.ROWS_MAX:
-        nxt = np.array([_rk4(row, f, params, coriolis)
-                        for row, f in zip(x.tolist(), forces.tolist())])
+    small = 0 < len(x) <= frames.ROWS_MAX
+    bodies = airs = None
+    if body is not None:
+        bodies = body.rows() if small else [np.asarray(b) for b in body]
+    if air is not None:
+        wind, drag, parasitic = air
+        mass = np.asarray(body.mass if body is not None else np.full(len(x), params.mass))
+        per_mass = np.asarray(parasitic, dtype=float)[None, :] / mass[:, None]
+        if small:
+            airs = [(tuple(wr), tuple(drag), tuple(cr))
+                    for wr, cr in zip(np.asarray(wind).tolist(), per_mass.tolist())]
+        else:
+            airs = (tuple(np.asarray(wind).T), tuple(float(d) for d in drag),
+                    tuple(per_mass.T))
+    if small:
+        nxt = np.array([_rk4(row, f, params, coriolis,
+                             None if bodies is None else bodies[i],
+                             None if airs is None else airs[i])
+                        for i, (row, f) in enumerate(zip(x.tolist(), forces.tolist()))])
     else:
-        nxt = np.stack(_rk4(list(np.ascontiguousarray(x.T)), forces.T, params, coriolis),
-                       axis=-1)
+        nxt = np.stack(_rk4(list(np.ascontiguousarray(x.T)), forces.T, params, coriolis,
+                            bodies, airs), axis=-1)
     q = nxt[:, QUATERNION]
     q /= np.sqrt(np.sum(q * q, axis=1, keepdims=True))
     rates = nxt[:, ANGULAR_VELOCITY]

@@ -2,8 +2,14 @@
 
 This is the one loop the Gymnasium env, the batched VecEnv and the evaluation all run:
 dynamics (:mod:`dynamics`), path tracking (:mod:`guidance`), LIDAR (:mod:`lidar`), reward
-(:mod:`reward`) and the episode-end rules of docs/model.md §7. It never resets by itself:
-callers reset the rows that ended (auto-reset is the VecEnv's job).
+(:mod:`reward`), the disturbances (:mod:`disturbances`) and the episode-end rules of
+docs/model.md §7. It never resets by itself: callers reset the rows that ended (auto-reset
+is the VecEnv's job).
+
+It holds both sides apart: the world (the true state, the spheres, the wind; collisions,
+reward and metrics are measured on it) and the vehicle side's :class:`Sensing` (the state
+estimate, the LIDAR's returns of its latest scan, taken at each decision), which is all the
+autopilot is handed.
 
 Episode end, checked after every step, first match wins:
 
@@ -27,20 +33,28 @@ import numpy as np
 from quad_sim.core import dynamics
 from quad_sim.core import lidar
 from quad_sim.core.actions import VelocityCommand
+from quad_sim.core.actions import checked_actions
 from quad_sim.core.actions import held_action
 from quad_sim.core.actions import no_action
 from quad_sim.core.autopilot import actions_to_forces
-from quad_sim.core.collision_prevention import Obstacles
+from quad_sim.core.clock import DecisionClock
 from quad_sim.core.config import SimConfig
+from quad_sim.core.disturbances import WorldState
+from quad_sim.core.disturbances import noisy_ranges
 from quad_sim.core.guidance import Tracking
+from quad_sim.core.noise import episode_key
+from quad_sim.core.observation import lidar_grid
 from quad_sim.core.observation import navigation_fields
 from quad_sim.core.observation import observation_dict
-from quad_sim.core.observation import observe
+from quad_sim.core.observation import observe_navigation
 from quad_sim.core.path import QPMI
 from quad_sim.core.reward import RewardConfig
 from quad_sim.core.reward import ray_weights
 from quad_sim.core.reward import reward_terms
 from quad_sim.core.scenarios import Scenario
+from quad_sim.core.sensing import Sensing
+from quad_sim.core.sensing import no_returns
+from quad_sim.core.sensing import scan_returns
 
 
 class EndReason(IntEnum):
@@ -83,9 +97,12 @@ class BatchSimulator:
         paths (QPMI): one path per vehicle.
         centers (ndarray (N, K, 3)), radii (ndarray (N, K)): spheres; radius 0 is no sphere.
         steps (ndarray (N,) int), total_reward (ndarray (N,)): per-episode counters.
-        tracking (Tracking), ranges (ndarray (N, 15, 15)): the latest sensing.
-        navigation (ndarray (N, 17) float32), closeness (ndarray (N, 1, 15, 15) float32): the
-            observation of the current state.
+        tracking (Tracking), ranges (ndarray (N, 15, 15)): the true path errors and LIDAR
+            ranges of the current state.
+        estimate (ndarray (N, 13)): the vehicle side's estimate of ``x``.
+        navigation (ndarray (N, 17) float32): the observation of the estimate;
+        closeness (ndarray (N, 1, 15, 15) float32): that of the latest decision's scan, as
+            the LIDAR reported it.
         collided (ndarray (N,) bool): the current state is in collision.
         action (ndarray (N, 4) float32): the action of the latest :meth:`step_actions`,
             clipped to [-1, 1]; zeros after :meth:`reset` (observed with
@@ -113,11 +130,18 @@ class BatchSimulator:
         self.closeness = np.zeros((n, 1, *config.lidar.shape), dtype=np.float32)
         self.action = no_action(n)
         self.ranges = np.full((n, *config.lidar.shape), config.lidar.max_range, np.float32)
+        self._true_closeness = np.zeros((n, *config.lidar.shape), dtype=np.float32)
         self.path_end = np.zeros((n, 3))
-        k = len(config.lookaheads)
-        self.tracking = Tracking(*(np.zeros(n) for _ in range(5)), np.zeros((n, k)),
-                                 np.zeros((n, k)), np.zeros(n), np.zeros(n),
-                                 np.zeros((n, 3)), np.zeros((n, 3)))
+        self.tracking = _zero_tracking(n, len(config.lookaheads))
+        self._clock = DecisionClock.for_config(config)
+        self.world = WorldState(n, config.disturbances, config.params)
+        self._estimate = self.x.copy()
+        self._estimated_tracking = (_zero_tracking(n, len(config.lookaheads))
+                                    if config.disturbances.estimate.active else self.tracking)
+        self.returns, self.hit = no_returns(n, config.lidar)
+        self.integral = np.zeros((n, 3))
+        self._latency = config.disturbances.latency_steps(config.params.step_size)
+        self._given = np.zeros((self._latency + 1, n, 4))
 
     @property
     def state(self) -> dynamics.QuadState:
@@ -166,37 +190,71 @@ class BatchSimulator:
         self.steps[rows] = 0
         self.total_reward[rows] = 0.0
         self.action[rows] = no_action(len(rows))
+        self.world.reset(rows, np.array([episode_key(sc.start_position, sc.waypoints)
+                                         for sc in scenarios], dtype=np.uint64))
+        self.integral[rows] = 0.0
+        self._given[:, rows] = 0.0
         self._sense(rows)
 
     def _sense(self, rows: np.ndarray | slice) -> None:
-        """Scan, track and observe ``rows``; updates the stored sensing in place."""
+        """Scan, track and observe ``rows`` at their current step; updates the stored
+        sensing in place: the truth every step, the vehicle's scan at its decisions."""
+        cfg = self.config
         x = self.x[rows]
         pos = x[:, dynamics.POSITION]
         full = isinstance(rows, slice)
         centers, radii = self.centers[rows], self.radii[rows]
-        ranges, euler = lidar.scan_states(x, centers, radii, self.config.lidar)
+        ranges, euler = lidar.scan_states(x, centers, radii, cfg.lidar)
+        paths = self.paths if full else self.paths.take(rows)
         # After a step the stored tracking seeds the search; rows are reset (a new episode).
-        tracking, nav, grid = observe(
-            self.paths if full else self.paths.take(rows), x, ranges,
-            self.config.lookaheads, self.config.lidar.max_range,
-            self.tracking if full else None, euler, self.config.course_blend_speed,
-        )
+        tracking, nav = observe_navigation(paths, x, cfg.lookaheads,
+                                           self.tracking if full else None, euler,
+                                           cfg.course_blend_speed)
+        steps = self.steps[rows]
+        estimating = cfg.disturbances.estimate.active
+        if estimating:
+            est = self.world.estimate(x, steps, rows)
+            seen, nav = observe_navigation(paths, est, cfg.lookaheads,
+                                           self._estimated_tracking if full else None, None,
+                                           cfg.course_blend_speed)
+        else:
+            est, seen = x, tracking
         self.ranges[rows] = ranges
-        self.closeness[rows] = grid
         self.navigation[rows] = nav
+        self._true_closeness[rows] = lidar_grid(ranges, cfg.lidar.max_range)[:, 0]
+        scanning = np.flatnonzero(self._clock.decides(steps))
+        if scanning.size:
+            index = scanning if full else np.asarray(rows)[scanning]
+            seen_ranges = ranges[scanning]
+            if cfg.disturbances.lidar.active:
+                seen_ranges = noisy_ranges(seen_ranges, self.world.keys[index], steps[scanning],
+                                           cfg.disturbances.lidar, cfg.lidar.max_range)
+            self.closeness[index] = lidar_grid(seen_ranges, cfg.lidar.max_range)
+            self.returns[index], self.hit[index] = scan_returns(seen_ranges, est[scanning],
+                                                                cfg.lidar)
         if full:
             self.tracking = tracking
+            self._estimated_tracking = seen
         else:
-            for name, value in vars(tracking).items():
-                getattr(self.tracking, name)[rows] = value
+            _assign(self.tracking, rows, tracking)
+            if estimating:
+                _assign(self._estimated_tracking, rows, seen)
+                self._estimate[rows] = est
+        if full and estimating:
+            self._estimate = est
         gap_sq = np.sum((centers - pos[:, None, :]) ** 2, axis=-1)
-        limit = radii + self.config.reward.safety_radius
+        limit = radii + cfg.reward.safety_radius
         self.collided[rows] = np.any((gap_sq <= limit * limit) & (radii > 0), axis=1)
 
-    def obstacles(self) -> Obstacles:
-        """The vehicles' positions and spheres (views: valid until the next step or reset)."""
-        return Obstacles(self.x[:, dynamics.POSITION], self.centers, self.radii,
-                         self.config.reward.safety_radius)
+    @property
+    def estimate(self) -> np.ndarray:
+        """(N, 13) the vehicle side's estimate of ``x`` (``x`` itself without estimate
+        noise)."""
+        return self._estimate if self.config.disturbances.estimate.active else self.x
+
+    def sensing(self) -> Sensing:
+        """The vehicle side's view (views: valid until the next step or reset)."""
+        return Sensing(self.estimate, self.navigation, self.returns, self.hit)
 
     def observation(self, rows: int | np.ndarray | slice) -> dict[str, np.ndarray]:
         """Copies of the observation of ``rows`` as a controller is asked with it
@@ -205,9 +263,19 @@ class BatchSimulator:
                                 self.action[rows].copy(), self.config.observe_action)
 
     def step_actions(self, actions: np.ndarray) -> StepResult:
-        """:meth:`step` with policy actions (N, 4) in [-1, 1] (see :func:`actions_to_forces`)."""
-        result = self.step(actions_to_forces(actions, self.x, self.navigation, self.config,
-                                             self.obstacles()))
+        """:meth:`step` with policy actions (N, 4) in [-1, 1] (see :func:`actions_to_forces`),
+        flown from the vehicle side's :meth:`sensing`. With latency, the action given at
+        step k acts from step k + latency on (the one before it until then)."""
+        acting = actions = checked_actions(actions)
+        if actions.shape[0] != self.num_vehicles:
+            raise ValueError(f'actions must have shape ({self.num_vehicles}, 4), got '
+                             f'{actions.shape}')
+        if self._latency:
+            every = np.arange(self.num_vehicles)
+            self._given[self.steps % (self._latency + 1), every] = actions
+            acting = self._given[(self.steps - self._latency) % (self._latency + 1), every]
+        result = self.step(actions_to_forces(acting, self.sensing(), self.config,
+                                             self.integral))
         self.action[:] = held_action(actions)
         return result
 
@@ -237,7 +305,16 @@ class BatchSimulator:
         if not np.isfinite(forces).all():
             bad = np.flatnonzero(~np.isfinite(forces).all(axis=1))
             raise ValueError(f'non-finite rotor forces for vehicles {bad}')
-        x = dynamics.step(self.x, forces, self.config.params, self.config.model)
+        cfg = self.config
+        body = air = None
+        if cfg.disturbances.world:
+            forces = self.world.rotor_forces(forces)
+            if cfg.disturbances.airframe.randomised:
+                body = self.world.body
+            if cfg.disturbances.aero.active:
+                aero = cfg.disturbances.aero
+                air = (self.world.wind(self.steps), aero.rotor_drag, aero.parasitic_drag)
+        x = dynamics.step(self.x, forces, cfg.params, cfg.model, body, air)
         if not np.isfinite(x).all():
             bad = np.flatnonzero(~np.isfinite(x).all(axis=1))
             raise FloatingPointError(f'non-finite state for vehicles {bad}')
@@ -252,13 +329,14 @@ class BatchSimulator:
         self._unevaluated = False
         cfg = self.config
         s_before = self.tracking.s
+        self.steps += 1
         self._sense(slice(None))
         tr = self.tracking
         terms = reward_terms(
             tr.course_error[:, self._reward_index],
             tr.elevation_error[:, self._reward_index],
             self.x[:, dynamics.ANGULAR_VELOCITY],
-            self.closeness[:, 0],
+            self._true_closeness,
             tr.s - s_before,
             self.collided,
             cfg.reward,
@@ -266,7 +344,6 @@ class BatchSimulator:
         )
         reward = terms.pop('total')
         self.total_reward += reward
-        self.steps += 1
         to_end = self.x[:, dynamics.POSITION] - self.path_end
         at_end = np.sum(to_end * to_end, axis=1) <= cfg.reward.end_radius**2
         past_end = (tr.s >= self.paths.length - 1e-9) & (tr.along_track > 0.0)
@@ -287,3 +364,13 @@ class BatchSimulator:
         reason[reached] = EndReason.REACHED_END
         reason[self.collided] = EndReason.COLLISION
         return StepResult(reward, terms, terminated, truncated, reason)
+
+
+def _assign(tracking: Tracking, rows: np.ndarray, value: Tracking) -> None:
+    for name, column in vars(value).items():
+        getattr(tracking, name)[rows] = column
+
+
+def _zero_tracking(n: int, k: int) -> Tracking:
+    return Tracking(*(np.zeros(n) for _ in range(5)), np.zeros((n, k)), np.zeros((n, k)),
+                    np.zeros(n), np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3)))

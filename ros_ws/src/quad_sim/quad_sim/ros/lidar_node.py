@@ -15,7 +15,7 @@ import numpy as np
 from rclpy.node import Node
 
 from quad_sim.core import lidar
-from quad_sim.core.decisions import DecisionClock
+from quad_sim.core.clock import DecisionClock
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics

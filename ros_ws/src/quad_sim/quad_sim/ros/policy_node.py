@@ -42,12 +42,14 @@ from quad_sim.core.actions import held_action
 from quad_sim.core.actions import no_action
 from quad_sim.core.autopilot import actions_to_forces
 from quad_sim.core.baseline import BaselineController
+from quad_sim.core.clock import DecisionClock
 from quad_sim.core.config import SimConfig
-from quad_sim.core.decisions import DecisionClock
 from quad_sim.core.observation import lidar_grid
 from quad_sim.core.observation import observation_dict
 from quad_sim.core.observation import observe_navigation
 from quad_sim.core.path import QPMI
+from quad_sim.core.sensing import Sensing
+from quad_sim.core.sensing import no_returns
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics
@@ -220,7 +222,8 @@ class PolicyNode(Node):
                 return  # the sim flies the held action
             msg = wire.action(self.action[0], self.config.action, key)
         else:
-            msg = wire.command(actions_to_forces(self.action, x[None], nav, self.config)[0], key)
+            sensing = Sensing(x[None], nav, *no_returns(1, self.config.lidar))
+            msg = wire.command(actions_to_forces(self.action, sensing, self.config)[0], key)
         self.last = (key, msg)
         self.pub.publish(msg)
         if self.busy_poll:

@@ -56,7 +56,7 @@ from std_srvs.srv import Trigger
 
 from quad_sim.core.actions import held_action
 from quad_sim.core.autopilot import actions_to_forces
-from quad_sim.core.decisions import DecisionClock
+from quad_sim.core.clock import DecisionClock
 from quad_sim.core.scenarios import Scenario
 from quad_sim.core.simulator import BatchSimulator
 from quad_sim.core.simulator import EndReason
@@ -229,8 +229,8 @@ class SimNode(Node):
         if self.sim.steps[0] == 0:
             self.first_step_wall = time.monotonic()
         if forces is None:
-            self.sim.integrate(actions_to_forces(self.held, self.sim.x, self.sim.navigation,
-                                                 self.config, self.sim.obstacles()))
+            self.sim.integrate(actions_to_forces(self.held, self.sim.sensing(), self.config,
+                                                 self.sim.integral))
         else:
             self.sim.integrate(forces[None, :])
         self.tick += 1

@@ -1,0 +1,83 @@
+"""Random draws keyed by (episode, step, stream, index), not by a generator's history.
+
+Every disturbance of docs/model.md §13 draws its numbers here: a counter-based generator
+(SplitMix64's finaliser over the key) gives the same draw for the same episode, step and
+purpose whichever process asks, in whatever order, so the twin's sim and LIDAR nodes draw
+exactly what the env draws for the same layout. An episode's key is a hash of its layout
+(:func:`episode_key`): drawing it takes nothing from the scenario generators, whose layouts
+stay what they were without disturbances.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numba
+import numpy as np
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_STEP = np.uint64(0xD1B54A32D192ED03)
+_STREAM = np.uint64(0xAEF17502108EF2D9)
+_INDEX = np.uint64(0x94D049BB133111EB)
+
+# Streams: one per purpose, so that no two disturbances share a draw.
+WIND_MEAN = 1
+TURBULENCE = 2
+AIRFRAME = 3
+ESTIMATE_BIAS = 4
+ESTIMATE_NOISE = 5
+LIDAR_RANGE = 6
+LIDAR_DROPOUT = 7
+LIDAR_SPURIOUS = 8
+
+
+def episode_key(start_position: np.ndarray, waypoints: np.ndarray) -> np.uint64:
+    """The key of an episode: a hash of its start position and waypoints (float64 bytes)."""
+    data = (np.ascontiguousarray(start_position, dtype=np.float64).tobytes()
+            + np.ascontiguousarray(waypoints, dtype=np.float64).tobytes())
+    return np.uint64(int.from_bytes(hashlib.blake2b(data, digest_size=8).digest(), 'little'))
+
+
+@numba.njit(cache=True)
+def _mix(z):
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@numba.njit(cache=True)
+def _uniform(key, step, stream, index):
+    """A uniform draw in (0, 1) for (key, step, stream, index)."""
+    z = _mix(key + _GOLDEN)
+    z = _mix(z ^ (np.uint64(step) * _STEP))
+    z = _mix(z ^ (np.uint64(stream) * _STREAM))
+    z = _mix(z ^ (np.uint64(index) * _INDEX))
+    return ((z >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
+
+
+@numba.njit(cache=True)
+def _normal(key, step, stream, index):
+    """A standard normal draw (Box-Muller on two uniforms of neighbouring indices)."""
+    u1 = _uniform(key, step, stream, 2 * index)
+    u2 = _uniform(key, step, stream, 2 * index + 1)
+    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+
+
+@numba.njit(cache=True)
+def uniforms(keys, steps, stream, count):
+    """(N, count) uniform draws in (0, 1): row n keyed by ``keys[n]`` (uint64) at ``steps[n]``."""
+    out = np.empty((keys.shape[0], count))
+    for n in range(keys.shape[0]):
+        for i in range(count):
+            out[n, i] = _uniform(keys[n], steps[n], stream, i)
+    return out
+
+
+@numba.njit(cache=True)
+def normals(keys, steps, stream, count):
+    """(N, count) standard normal draws: row n keyed by ``keys[n]`` (uint64) at ``steps[n]``."""
+    out = np.empty((keys.shape[0], count))
+    for n in range(keys.shape[0]):
+        for i in range(count):
+            out[n, i] = _normal(keys[n], steps[n], stream, i)
+    return out
