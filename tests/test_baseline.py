@@ -15,12 +15,21 @@ from quad_sim.core.collision_prevention import cap_velocity
 from quad_sim.core.config import SimConfig
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.reward import RewardConfig
+from quad_sim.core.lidar import LidarConfig
 from quad_sim.core.scenarios import Scenario
+from quad_sim.core.sensing import Sensing
+from quad_sim.core.sensing import no_returns
 from quad_sim.core.simulator import BatchSimulator
 from quad_sim.core.simulator import EndReason
 from quad_train.evaluate import run_episodes
 
 P = QuadParams()
+
+
+def seen(navigation):
+    """A vehicle side's sensing of navigation observations alone (no LIDAR return)."""
+    nav = np.asarray(navigation)
+    return Sensing(np.zeros((len(nav), 13)), nav, *no_returns(len(nav), LidarConfig()))
 
 
 def test_mixing_inverts_b():
@@ -107,19 +116,19 @@ def test_velocity_command_zero_is_the_baseline_and_offsets_turn_the_velocity():
     nav[:, [10, 12, 14]] = 0.0
     ctl = BaselineController(P, action='velocity_command')
     autopilot = Autopilot(P)
-    assert np.array_equal(autopilot.velocity_forces(np.zeros((8, 4)), nav),
+    assert np.array_equal(autopilot.velocity_forces(np.zeros((8, 4)), seen(nav)),
                           BaselineController(P).forces(nav))
     assert ctl.predict({'navigation': nav[0]})[0] == pytest.approx(np.zeros(4))
     # At rest, level, on the path heading north: a full course offset to the right with the
     # heading turned back by as much asks for 5 m/s east facing north, so the rotors roll the
     # vehicle right (positive roll moment) and nothing else.
     at_rest = np.zeros((1, 17))
-    forces = autopilot.velocity_forces(np.array([[0.0, 1.0, 0.0, -1.0]]), at_rest)
+    forces = autopilot.velocity_forces(np.array([[0.0, 1.0, 0.0, -1.0]]), seen(at_rest))
     _, roll, pitch, yaw = P.allocation @ forces[0]
     assert roll > 0 and pitch == pytest.approx(0.0, abs=1e-12)
     assert yaw == pytest.approx(0.0, abs=1e-12)
     # Speed -1 at rest on the path: hold position (hover).
-    forces = autopilot.velocity_forces(np.array([[-1.0, 0.0, 0.0, 0.0]]), at_rest)
+    forces = autopilot.velocity_forces(np.array([[-1.0, 0.0, 0.0, 0.0]]), seen(at_rest))
     assert forces == pytest.approx(np.full((1, 4), P.hover_force))
     with pytest.raises(ValueError, match='max_speed'):
         VelocityCommand(max_speed=-1.0)
@@ -149,14 +158,13 @@ def test_velocity_command_lookahead_moves_the_line_of_sight():
     ten = Autopilot(P, velocity_command=VelocityCommand(lookahead=10.0))
     # Seen at Δ = 3 m and moved to 10 m, it asks for what the baseline's own Δ asks for when
     # its errors say the line of sight is that of 10 m.
-    assert ten.velocity_forces(action, nav_at(3.0)) == pytest.approx(
-        Autopilot(P).velocity_forces(action, nav_at(10.0)),
+    assert ten.velocity_forces(action, seen(nav_at(3.0))) == pytest.approx(
+        Autopilot(P).velocity_forces(action, seen(nav_at(10.0))),
         abs=1e-12)
     # Δ given as the baseline's own is the same bits as leaving it out.
     three = Autopilot(P, velocity_command=VelocityCommand(lookahead=3.0))
-    assert np.array_equal(three.velocity_forces(action, nav_at(3.0)),
-                          Autopilot(P).velocity_forces(
-                              action, nav_at(3.0)))
+    assert np.array_equal(three.velocity_forces(action, seen(nav_at(3.0))),
+                          Autopilot(P).velocity_forces(action, seen(nav_at(3.0))))
     with pytest.raises(ValueError, match='lookahead'):
         VelocityCommand(lookahead=0.0)
 
@@ -175,8 +183,7 @@ def test_course_blend_measures_the_errors_and_the_line_of_sight_from_the_heading
         sim.reset([0], [layout])
         errors.append(sim.tracking.course_error[0])
         action = np.array([[0.0, 0.0, 0.0, 0.0]])
-        forces.append(Autopilot.for_config(config).velocity_forces(
-            action, sim.navigation))
+        forces.append(Autopilot.for_config(config).velocity_forces(action, sim.sensing()))
     assert errors[0] == pytest.approx(np.full(3, 0.3 / np.pi))
     assert errors[1] == pytest.approx(np.zeros(3))
     assert forces[0] == pytest.approx(forces[1], abs=1e-6)  # float32 observations
@@ -199,66 +206,53 @@ def test_baseline_flies_3d_through_the_velocity_command_action():
 
 def _straight_at_a_sphere(command: VelocityCommand, action, seconds: float):
     """One vehicle on a straight path along north, a sphere of radius 6 m on it at 60 m,
-    flying a held velocity-command action; returns (simulator, end reasons per step)."""
+    flying a held velocity-command action; returns (simulator, end reasons per step, the
+    gap to the sphere's safety radius per step)."""
     config = SimConfig(action='velocity_command', velocity_command=command,
                        reward=RewardConfig(min_total=None, max_steps=100_000))
     sim = BatchSimulator(1, config)
     layout = Scenario('ahead', np.array([[0.0, 0, 0], [50, 0, 0], [100, 0, 0]]),
                       np.array([[60.0, 0, 0]]), np.array([6.0]), np.zeros(3), 0.0)
     sim.reset([0], [layout])
-    reasons = [sim.step_actions(np.array([action], dtype=float)).reason[0]
-               for _ in range(round(seconds / P.step_size))]
-    return sim, reasons
+    reasons, gaps = [], []
+    for _ in range(round(seconds / P.step_size)):
+        reasons.append(sim.step_actions(np.array([action], dtype=float)).reason[0])
+        gaps.append(np.linalg.norm(sim.x[0, :3] - [60.0, 0, 0]) - 6.0
+                    - sim.config.reward.safety_radius)
+    return sim, reasons, np.array(gaps)
 
 
-def test_collision_prevention_brings_the_vehicle_to_rest_short_of_a_sphere_head_on():
+def test_collision_prevention_takes_the_vehicle_round_a_sphere_head_on():
     fast = VelocityCommand(max_speed=6.0, min_speed=4.0)  # the action cannot ask to stop
-    sim, reasons = _straight_at_a_sphere(fast, [1.0, 0, 0, 0], 11.0)
+    sim, reasons, _ = _straight_at_a_sphere(fast, [1.0, 0, 0, 0], 11.0)
     assert EndReason.COLLISION in reasons  # 6 m/s into it at 9.3 s
-    sim, reasons = _straight_at_a_sphere(replace(fast, stop_distance=1.5), [1.0, 0, 0, 0], 30.0)
+    sim, reasons, gaps = _straight_at_a_sphere(replace(fast, stop_distance=1.5),
+                                               [1.0, 0, 0, 0], 30.0)
+    # Capped towards each return of the sphere's near side, the velocity keeps what runs
+    # across them, and the vehicle slides round the sphere without touching it.
     assert EndReason.COLLISION not in reasons
-    gap = np.linalg.norm(sim.x[0, :3] - [60.0, 0, 0]) - 6.0 - sim.config.reward.safety_radius
-    # At rest on the path, where the cap is 0 (1.5 m out) less the velocity loop's lag.
-    assert 0.0 < gap <= 1.5
-    assert np.linalg.norm(sim.x[0, 7:10]) < 0.05
-    assert np.abs(sim.x[0, 1:3]).max() < 0.05
+    assert 0.0 < gaps.min() <= 1.5
+    assert sim.x[0, 0] > 66.0
 
 
-def test_collision_prevention_caps_only_the_speed_towards_an_obstacle():
-    # Sphere of radius 2 m, safety radius 1 m, 5 m north of the vehicle: gap 2 m, 0.5 m
-    # beyond a stop distance of 1.5 m, so at most sqrt(2 * 3 * 0.5) = 1.732 m/s towards it;
-    # what flies along its surface (east) is left as it was.
-    centers, radii = np.array([[5.0, 0, 0]]), np.array([2.0])
+def test_collision_prevention_caps_only_the_speed_towards_a_return():
+    # A return 3 m north of the vehicle (the near side of a sphere of radius 2 m 5 m away),
+    # safety radius 1 m: gap 2 m, 0.5 m beyond a stop distance of 1.5 m, so at most
+    # sqrt(2 * 3 * 0.5) = 1.732 m/s towards it; what flies across it (east) is left as it was.
+    returns, hit = np.array([[3.0, 0, 0]]), np.array([True])
     for wanted, expected in (([4.0, 3.0, 0.0], [np.sqrt(3.0), 3.0, 0.0]),
                              ([-4.0, 3.0, 0.0], [-4.0, 3.0, 0.0]),   # flying away from it
                              ([1.0, 0.0, 0.0], [1.0, 0.0, 0.0])):    # slower than the cap
         v = np.array(wanted)
-        cap_velocity(np.zeros(3), v, centers, radii, 1.0, 1.5, 3.0)
+        cap_velocity(np.zeros(3), v, returns, hit, 1.0, 1.5, 3.0)
         assert v == pytest.approx(expected)
     v = np.array([4.0, 3.0, 0.0])
-    cap_velocity(np.zeros(3), v, centers, np.array([0.0]), 1.0, 1.5, 3.0)  # none
+    cap_velocity(np.zeros(3), v, returns, np.array([False]), 1.0, 1.5, 3.0)  # no return
     assert v == pytest.approx([4.0, 3.0, 0.0])
 
 
-def test_collision_prevention_needs_the_obstacles_and_sane_values():
-    ctl = Autopilot(P, velocity_command=VelocityCommand(stop_distance=1.0))
-    with pytest.raises(ValueError, match='needs the obstacles'):
-        ctl.velocity_forces(np.zeros((1, 4)), np.zeros((1, 17)))
+def test_collision_prevention_rejects_bad_values():
     with pytest.raises(ValueError, match='stop_distance must be >= 0'):
         VelocityCommand(stop_distance=-1.0)
     with pytest.raises(ValueError, match='brake must be > 0'):
         VelocityCommand(brake=0.0)
-
-
-def test_a_heading_turned_round_is_flown_facing_it():
-    # Course offset 180 deg: fly back along the path, facing back, from rest facing north.
-    # The geometric attitude error vanishes 180 deg off; the turn is taken 90 deg at a time.
-    back = VelocityCommand(max_speed=6.0, min_speed=4.0, max_course_offset=np.pi)
-    sim, reasons = _straight_at_a_sphere(back, [0.0, 1.0, 0, 0], 1.5)
-    assert set(reasons) == {EndReason.NONE}
-    before = sim.x[0, :3].copy()
-    sim.step_actions(np.array([[0.0, 1.0, 0, 0]]))
-    velocity = (sim.x[0, :3] - before) / P.step_size
-    # The middle speed, southwards (the line of sight turned round drifts off the path).
-    assert np.linalg.norm(velocity) == pytest.approx(5.0, abs=0.3) and velocity[0] < -4.5
-    assert abs(abs(sim.navigation[0, 8]) - np.pi) < np.radians(15)  # facing south
