@@ -14,8 +14,8 @@ from quad_sim.core.baseline import BaselineController
 from quad_sim.core.collision_prevention import cap_velocity
 from quad_sim.core.config import SimConfig
 from quad_sim.core.dynamics import QuadParams
-from quad_sim.core.reward import RewardConfig
 from quad_sim.core.lidar import LidarConfig
+from quad_sim.core.reward import RewardConfig
 from quad_sim.core.scenarios import Scenario
 from quad_sim.core.sensing import Sensing
 from quad_sim.core.sensing import no_returns

@@ -101,9 +101,7 @@ def test_the_dryden_filters_have_the_models_variance_and_correlation():
     v = np.einsum('knj,nj->nk', gusts, across)
     w = gusts[:, :, 2].T
     sigma_w = 0.1 * 10.0
-    for series, sigma, length in ((u, sigma_w * ratios[0], lengths[0]),
-                                  (v, sigma_w * ratios[1], lengths[1]),
-                                  (w, sigma_w, lengths[2])):
+    for series, sigma in ((u, sigma_w * ratios[0]), (v, sigma_w * ratios[1]), (w, sigma_w)):
         assert np.var(series) == pytest.approx(sigma**2, rel=0.05)
     t_u, t_w = lengths[0] / 10.0, lengths[2] / 10.0
     lag_u, lag_w = round(t_u / P.step_size), round(t_w / P.step_size)
