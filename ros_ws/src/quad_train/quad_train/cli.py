@@ -84,6 +84,25 @@ def _flight_config(args: argparse.Namespace) -> int:
     return 0
 
 
+def _robustness(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from quad_train.robustness import robustness
+    from quad_train.robustness import table
+    from quad_train.robustness import write
+
+    start = time.perf_counter()
+    points = robustness(args.controller, args.scenario, args.episodes, args.seed,
+                        args.profile, args.winds, args.lidar_sigmas, progress=not args.quiet)
+    title = (f'{args.scenario}, {args.episodes} episodes per level, {args.profile} world '
+             f'(seed {args.seed})')
+    files = write(points, Path(args.out), title)
+    print(table(points))
+    print(f'\n{len(points)} levels in {time.perf_counter() - start:.0f} s; '
+          f'{", ".join(str(f) for f in files)}')
+    return 0
+
+
 def _truncated(config, total: int):
     """The curriculum cut (or the last stage stretched) to ``total`` steps."""
     stages, left = [], total
@@ -129,6 +148,22 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument('--n-envs', type=int, default=None, help='override the vehicles per step')
     tr.add_argument('--quiet', action='store_true', help='no progress lines')
     tr.set_defaults(func=_train)
+    ro = sub.add_parser('robustness', help='FR, CR and APE against the wind and the LIDAR '
+                        'noise, with 95 % intervals (a table and a figure)')
+    ro.add_argument('--controller', nargs='+', default=['baseline', 'default'],
+                    help='controllers to compare (default: baseline default)')
+    ro.add_argument('--scenario', default='3d-obstacles', help='scenario (default 3d-obstacles)')
+    ro.add_argument('--episodes', type=int, default=50, help='episodes per level')
+    ro.add_argument('--seed', type=int, default=0, help='episode k uses seed + k')
+    ro.add_argument('--profile', default='realistic',
+                    help='the world every level starts from (default: realistic)')
+    ro.add_argument('--winds', type=float, nargs='*', default=[0.0, 2.0, 4.0, 6.0, 8.0],
+                    help='mean wind speeds, m/s (default 0 2 4 6 8; none: no wind curve)')
+    ro.add_argument('--lidar-sigmas', type=float, nargs='*', default=[0.0, 0.03, 0.1, 0.3],
+                    help='LIDAR range sigmas, m (default 0 0.03 0.1 0.3; none: no curve)')
+    ro.add_argument('--out', default='runs/robustness', help='output folder')
+    ro.add_argument('--quiet', action='store_true', help='no progress output')
+    ro.set_defaults(func=_robustness)
     fc = sub.add_parser('flight-config', help="write a model's flight config from its run "
                         '(runs trained before 0.5.0 wrote none)')
     fc.add_argument('models', nargs='+', help='model .zip files of a run folder')
