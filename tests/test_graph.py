@@ -20,7 +20,9 @@ def test_rendered_files_are_committed_as_rendered():
     # Every parameter of every node is in the template, as the nodes declare them.
     for name, table in graph._tables().items():
         assert set(table) <= set(template[name]['ros__parameters']), name
-    assert template['sim_node']['ros__parameters']['odom_subscribers'] == 3  # + the recorder
+    # The policy (odom), the LIDAR (ground truth), each + the recorder.
+    sim = template['sim_node']['ros__parameters']
+    assert (sim['odom_subscribers'], sim['truth_subscribers']) == (2, 2)
     compose = yaml.safe_load((ROOT / graph.COMPOSE).read_text())
     assert set(compose['services']) == {'recorder', 'path', 'sim', 'lidar', 'policy'}
 
@@ -41,7 +43,12 @@ def test_a_policy_flies_its_flight_config_in_every_node(monkeypatch):
                 for n in graph.nodes(graph.Options(mode='realtime', record='bag'))}
     assert 'busy_poll' not in realtime['sim_node'] and 'busy_poll' not in realtime['policy_node']
     assert realtime['recorder_node'] == {'output': 'bag', 'use_sim_time': False}
-    assert realtime['sim_node']['odom_subscribers'] == 3
+    assert realtime['sim_node']['odom_subscribers'] == 2
+    assert realtime['sim_node']['truth_subscribers'] == 2
+    # The world's nodes get its profile.
+    windy = {n.executable: n.parameters for n in graph.nodes(graph.Options(profile='harsh'))}
+    assert windy['sim_node']['profile'] == windy['lidar_node']['profile'] == 'harsh'
+    assert 'profile' not in windy['policy_node']
 
 
 def test_options_from_launch_arguments_are_typed_and_checked():

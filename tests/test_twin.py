@@ -38,21 +38,37 @@ def gym_positions(config: SimConfig, scenario: str, seed: int, ctl=None) -> np.n
             return np.array(out)
 
 
-def lockstep_positions(procs, watcher, scenario: str, seed: int, config_file, *args: str
-                       ) -> np.ndarray:
-    """Positions at every step of one lockstep episode of the twin, as published on odom."""
-    states = {}
-    watcher.node.create_subscription(
-        conv.Odometry, topics.ODOM,
-        lambda m: states.__setitem__(conv.stamp_key(m.header.stamp), conv.odometry_to_state(m)),
-        topics.DEEP)
+def lockstep_states(procs, watcher, scenario: str, seed: int, config_file, *args: str
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The true states and the estimates at every step of one lockstep episode of the twin,
+    as published on ground_truth and odom."""
+    states = {topics.GROUND_TRUTH: {}, topics.ODOM: {}}
+    for topic, store in states.items():
+        watcher.node.create_subscription(
+            conv.Odometry, topic,
+            lambda m, store=store: store.__setitem__(conv.stamp_key(m.header.stamp),
+                                                     conv.odometry_to_state(m)),
+            topics.DEEP)
     twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', scenario,
                         '--seed', str(seed), '--config', str(config_file), *args,
                         '--observers', '1', '--timeout', '150'])
     watcher.spin_until(lambda: twin.poll() is not None, 170, 'the twin to finish')
     output = twin.stdout.read()
     assert twin.returncode == 0, output
-    return np.array([states[k][:3] for k in sorted(states)])
+    truth, estimate = (states[t] for t in (topics.GROUND_TRUTH, topics.ODOM))
+    assert sorted(truth) == sorted(estimate)
+    return (np.array([truth[k] for k in sorted(truth)]),
+            np.array([estimate[k] for k in sorted(estimate)]))
+
+
+def lockstep_positions(procs, watcher, scenario: str, seed: int, config_file, *args: str
+                       ) -> np.ndarray:
+    """Positions at every step of one lockstep episode of the twin (the truth, which in the
+    ideal world is also its estimate)."""
+    truth, estimate = lockstep_states(procs, watcher, scenario, seed, config_file, *args)
+    if '--profile' not in args:
+        assert np.array_equal(truth, estimate)
+    return truth[:, :3]
 
 
 # The last two fly collective thrust and body rates, each held for three steps: the policy
@@ -100,9 +116,35 @@ def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, pr
     assert np.max(np.abs(twin_positions - expected)) < 1e-6
 
 
-def test_lockstep_twin_stops_short_of_a_sphere_as_the_env_does(tmp_path, procs, watcher):
+def test_lockstep_twin_flies_the_envs_trajectory_in_the_realistic_world(tmp_path, procs,
+                                                                         watcher, tiny_policy):
+    # Every disturbance on: wind and drag, the airframe, rotor lag, latency in the sim node;
+    # the estimate it publishes on odom; the LIDAR node's noisy scan, which the policy reads.
+    # The draws are keyed by the episode's layout and step, so the nodes draw the env's.
+    scenario = tmp_path / 'sphere_ahead.yaml'
+    scenario.write_text('waypoints: [[0, 0, 0], [50, 0, 0], [100, 0, 0]]\n'
+                        'spheres: [{center: [20, 0.5, 0], radius: 2}]\n'
+                        'start_offset_m: [1, 2]\n')
+    policy, trained = load_controller(tiny_policy)
+    sim = dataclasses.replace(trained, reward=dataclasses.replace(trained.reward, max_steps=300))
+    config_file = tmp_path / 'sim.yaml'
+    config_file.write_text(yaml.safe_dump(to_mapping(sim)))
+    truth, estimate = lockstep_states(procs, watcher, str(scenario), 2, config_file,
+                                      '--controller', str(tiny_policy), '--profile', 'realistic')
+    expected = gym_positions(sim.with_profile('realistic'), str(scenario), 2, policy)
+    assert len(truth[::sim.decision_interval]) == len(expected) == 31
+    assert np.max(np.abs(truth[::sim.decision_interval, :3] - expected)) < 1e-6
+    error = np.linalg.norm(estimate[:, :3] - truth[:, :3], axis=1)
+    assert 0.02 < np.median(error) < 0.5  # the estimate's noise and bias, published
+    # And the world is not the ideal one: the ideal env flies elsewhere.
+    ideal = gym_positions(sim, str(scenario), 2, policy)
+    assert np.max(np.abs(ideal - expected)) > 0.1
+
+
+def test_lockstep_twin_slides_along_a_sphere_as_the_env_does(tmp_path, procs, watcher):
     # The baseline flies velocity commands along the path, into a sphere on it; collision
-    # prevention in the sim node (which knows the obstacles) stops it short, as in the env.
+    # prevention from the LIDAR's returns, in the flight controller the sim node hosts,
+    # holds it off the sphere, sliding along it, as in the env.
     scenario = tmp_path / 'sphere_on_path.yaml'
     scenario.write_text('waypoints: [[0, 0, 0], [50, 0, 0], [100, 0, 0]]\n'
                         'spheres: [{center: [25, 0, 0], radius: 3}]\n'
@@ -115,9 +157,9 @@ def test_lockstep_twin_stops_short_of_a_sphere_as_the_env_does(tmp_path, procs, 
     expected = gym_positions(config, str(scenario), 0)
     assert len(twin_positions) == len(expected) == 801  # no collision: the time limit
     assert np.max(np.abs(twin_positions - expected)) < 1e-6
-    gap = np.linalg.norm(expected[-1] - [25.0, 0, 0]) - 3.0 - config.reward.safety_radius
-    assert 0.0 < gap < 1.5 and np.linalg.norm(expected[-1] - expected[-2]) < 1e-3  # at rest
-    # The policy node cannot run it: it does not know the obstacles.
+    gaps = np.linalg.norm(twin_positions - [25.0, 0, 0], axis=1) - 3.0
+    assert 1.0 < gaps.min() < 1.0 + 1.5  # within the stop distance, outside the safety radius
+    # The policy node cannot run it: the flight controller is the sim node's.
     policy = procs.node('policy_node', 'command:=rotor_forces', f'config:={config_file}')
     assert policy.wait(60) == 2
     assert 'collision prevention' in policy.stdout.read()
@@ -348,7 +390,7 @@ def test_lidar_node_scans_the_decisions_and_any_state_sent_again(tmp_path, procs
                                               topics.LATCHED)
     obstacles.publish(conv.spheres_to_markers(np.array([[20.0, 0, 0]]), np.array([2.0]),
                                               conv.to_time(0)))
-    odom = watcher.node.create_publisher(conv.Odometry, topics.ODOM, topics.STREAM)
+    odom = watcher.node.create_publisher(conv.Odometry, topics.GROUND_TRUTH, topics.STREAM)
     procs.node('lidar_node', f'config:={config_file}')
     x = QuadState.at_rest(np.zeros((1, 3))).x[0]
 

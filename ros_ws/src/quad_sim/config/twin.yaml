@@ -6,7 +6,7 @@ recorder_node:
     # bag folder to create (must not exist); required
     output: runs/bag
     # topics to record (the types of topics the twin does not publish come from the graph)
-    topics: [path, obstacles, start_pose, odom, scan, cmd/rotor_forces, cmd/action, episode/status, /clock]
+    topics: [path, obstacles, start_pose, odom, ground_truth, scan, cmd/rotor_forces, cmd/action, episode/status, /clock]
     # log time from /clock (lockstep)
     use_sim_time: true
 path_node:
@@ -21,18 +21,24 @@ sim_node:
     mode: lockstep
     # SimConfig YAML file, the same file the trainer and the evaluation take ('': the thesis's defaults; for the policy node, its policy's own flight config)
     config: ''
+    # the world's disturbances: 'ideal', 'realistic', 'harsh' or a profile YAML file (docs/model.md §13)
+    profile: ideal
     # realtime: age (s) of the latest command after which the failsafe acts
     command_timeout: 0.1
     # wall seconds between re-sends of a state that waits for its command (lockstep: every state; realtime: an episode's first)
     resend_period: 0.5
-    # lockstep: subscribers of odom (lidar, policy, recorder...) to wait for before the first state, so none misses a step
-    odom_subscribers: 3
+    # lockstep: subscribers of odom (policy, recorder...) to wait for before the first state, so none misses a step
+    odom_subscribers: 2
+    # lockstep: subscribers of ground_truth (lidar, recorder...) to wait for before the first state
+    truth_subscribers: 2
     # lockstep: seconds to poll for the next message without sleeping after each answer (0: sleep at once); faster, at the cost of a busy core while the loop runs
     busy_poll: 0.005
 lidar_node:
   ros__parameters:
     # SimConfig YAML file, the same file the trainer and the evaluation take ('': the thesis's defaults; for the policy node, its policy's own flight config)
     config: ''
+    # the world's disturbances: 'ideal', 'realistic', 'harsh' or a profile YAML file (docs/model.md §13)
+    profile: ideal
 policy_node:
   ros__parameters:
     # 'baseline', a shipped policy's name ('default'), a policy folder or a .zip

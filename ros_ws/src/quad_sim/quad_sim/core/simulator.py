@@ -194,6 +194,8 @@ class BatchSimulator:
                                          for sc in scenarios], dtype=np.uint64))
         self.integral[rows] = 0.0
         self._given[:, rows] = 0.0
+        if self.config.disturbances.estimate.active:
+            self._estimate[rows] = self.world.estimate(self.x[rows], self.steps[rows], rows)
         self._sense(rows)
 
     def _sense(self, rows: np.ndarray | slice) -> None:
@@ -213,7 +215,7 @@ class BatchSimulator:
         steps = self.steps[rows]
         estimating = cfg.disturbances.estimate.active
         if estimating:
-            est = self.world.estimate(x, steps, rows)
+            est = self._estimate[rows]
             seen, nav = observe_navigation(paths, est, cfg.lookaheads,
                                            self._estimated_tracking if full else None, None,
                                            cfg.course_blend_speed)
@@ -239,9 +241,6 @@ class BatchSimulator:
             _assign(self.tracking, rows, tracking)
             if estimating:
                 _assign(self._estimated_tracking, rows, seen)
-                self._estimate[rows] = est
-        if full and estimating:
-            self._estimate = est
         gap_sq = np.sum((centers - pos[:, None, :]) ** 2, axis=-1)
         limit = radii + cfg.reward.safety_radius
         self.collided[rows] = np.any((gap_sq <= limit * limit) & (radii > 0), axis=1)
@@ -263,9 +262,16 @@ class BatchSimulator:
                                 self.action[rows].copy(), self.config.observe_action)
 
     def step_actions(self, actions: np.ndarray) -> StepResult:
-        """:meth:`step` with policy actions (N, 4) in [-1, 1] (see :func:`actions_to_forces`),
-        flown from the vehicle side's :meth:`sensing`. With latency, the action given at
-        step k acts from step k + latency on (the one before it until then)."""
+        """:meth:`step` with policy actions (N, 4) in [-1, 1] (:meth:`forces`)."""
+        result = self.step(self.forces(actions))
+        self.action[:] = held_action(actions)
+        return result
+
+    def forces(self, actions: np.ndarray) -> np.ndarray:
+        """The rotor forces (N, 4) that actions (N, 4) in [-1, 1] given at this step ask for
+        (:func:`actions_to_forces`), flown from the vehicle side's :meth:`sensing`. With
+        latency, the action given at step k acts from step k + latency on (the one before it
+        until then): call once per step, before :meth:`integrate`."""
         acting = actions = checked_actions(actions)
         if actions.shape[0] != self.num_vehicles:
             raise ValueError(f'actions must have shape ({self.num_vehicles}, 4), got '
@@ -274,10 +280,7 @@ class BatchSimulator:
             every = np.arange(self.num_vehicles)
             self._given[self.steps % (self._latency + 1), every] = actions
             acting = self._given[(self.steps - self._latency) % (self._latency + 1), every]
-        result = self.step(actions_to_forces(acting, self.sensing(), self.config,
-                                             self.integral))
-        self.action[:] = held_action(actions)
-        return result
+        return actions_to_forces(acting, self.sensing(), self.config, self.integral)
 
     def step(self, forces: np.ndarray) -> StepResult:
         """Apply rotor forces (N, 4), N, for one step and evaluate the new state:
@@ -319,6 +322,10 @@ class BatchSimulator:
             bad = np.flatnonzero(~np.isfinite(x).all(axis=1))
             raise FloatingPointError(f'non-finite state for vehicles {bad}')
         self.x = x
+        if cfg.disturbances.estimate.active:
+            # The estimate of the new state (its step is the next one), with the state: the
+            # twin publishes both before the step is scored.
+            self._estimate = self.world.estimate(x, self.steps + 1)
         self._unevaluated = True
 
     def evaluate(self) -> StepResult:

@@ -37,6 +37,9 @@ class Options:
     config: str = field(default='', metadata={
         'help': "SimConfig YAML for every node (default: the policy's own flight config, the "
                 "thesis's for the baseline)"})
+    profile: str = field(default='ideal', metadata={
+        'help': "the world's disturbances: 'ideal', 'realistic', 'harsh' or a profile YAML "
+                'file (the sim and LIDAR nodes)'})
     command: str = field(default='auto', metadata={
         'help': "what the policy node sends: 'action' once per decision (the sim flies it), "
                 "'rotor_forces' every step, 'auto' actions unless the policy node flies a "
@@ -108,12 +111,13 @@ def nodes(options: Options) -> list[NodeSpec]:
         out.append(NodeSpec('recorder_node', {'output': options.record, **sim_time}))
     out += [
         NodeSpec('path_node', {'scenario': options.scenario, 'seed': options.seed}),
-        # The LIDAR and policy nodes, and the recorder and any observer, must all see the
-        # episode's first state.
-        NodeSpec('sim_node', {'mode': options.mode,
-                              'odom_subscribers': 2 + bool(options.record) + options.observers,
+        # The policy node (the estimate), the LIDAR node (the truth), and the recorder and any
+        # observer, must all see the episode's first state.
+        NodeSpec('sim_node', {'mode': options.mode, 'profile': options.profile,
+                              'odom_subscribers': 1 + bool(options.record) + options.observers,
+                              'truth_subscribers': 1 + bool(options.record),
                               **poll, **config}),
-        NodeSpec('lidar_node', config),
+        NodeSpec('lidar_node', {'profile': options.profile, **config}),
         NodeSpec('policy_node', {'controller': options.controller, 'command': options.command,
                                  **poll, **config}),
     ]

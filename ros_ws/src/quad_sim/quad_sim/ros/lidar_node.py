@@ -1,6 +1,9 @@
 """lidar_node: casts the 15 x 15 scan of the states a policy decides on, as PointCloud2.
 
-It scans once per decision (every ``decision_interval``-th step of the config, as the env's
+It scans the true state (``ground_truth``: the sensor is where the vehicle is) with the
+rangefinder's noise of its ``profile`` (docs/model.md §13.5), drawn with the keys of the
+episode (a hash of its ``path`` and ``start_pose``) and its step, as the env draws them. It
+scans once per decision (every ``decision_interval``-th step of the config, as the env's
 policy sees the LIDAR; every state with the thesis's config) and any state the sim sends
 again (in lockstep something waits on it: a policy that joined mid-episode), while anything
 subscribes to the scan (the baseline does not: unrecorded, it flies without a LIDAR's work).
@@ -16,6 +19,8 @@ from rclpy.node import Node
 
 from quad_sim.core import lidar
 from quad_sim.core.clock import DecisionClock
+from quad_sim.core.disturbances import noisy_ranges
+from quad_sim.core.noise import episode_key
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics
@@ -24,15 +29,22 @@ from quad_sim.ros import wire
 
 class LidarNode(Node):
     NAME = 'lidar_node'
-    PARAMETERS = {'config': runtime.CONFIG}
+    PARAMETERS = {'config': runtime.CONFIG, 'profile': runtime.PROFILE}
 
     def __init__(self) -> None:
         super().__init__(self.NAME)
-        config = runtime.sim_config(runtime.declare_parameters(self, self.PARAMETERS).config)
+        p = runtime.declare_parameters(self, self.PARAMETERS)
+        config = runtime.sim_config(p.config, p.profile)
         self.config = config.lidar
+        self.noise = config.disturbances.lidar
         self.clock = DecisionClock.for_config(config)
         self.last: tuple[int, int] | None = None  # the stamp of the latest state received
         self.spheres: tuple[np.ndarray, np.ndarray] | None = None
+        # The episode's key (from its layout) and where its step 0 is: what the noise is
+        # drawn with.
+        self.layout: dict[str, tuple] = {}
+        self.key: np.uint64 | None = None
+        self.first_tick = self.last_tick = None
         # The ray loop compiles on its first call (or loads from Numba's cache): now, rather
         # than on the first state of a realtime run.
         lidar.scan(np.zeros((1, 3)), np.zeros(1), np.zeros(1), np.zeros((1, 0, 3)),
@@ -40,9 +52,13 @@ class LidarNode(Node):
         self.pub = self.create_publisher(conv.PointCloud2, topics.SCAN, topics.STREAM)
         runtime.subscribe(self, conv.MarkerArray, topics.OBSTACLES, self._on_obstacles,
                           topics.LATCHED)
+        if self.noise.active:
+            runtime.subscribe(self, conv.Path, topics.PATH, self._on_path, topics.LATCHED)
+            runtime.subscribe(self, conv.PoseStamped, topics.START, self._on_start,
+                              topics.LATCHED)
         self.codec = wire.CloudCodec(self.config.shape)
-        self.create_subscription(conv.Odometry, topics.ODOM, self._on_odom, topics.STREAM,
-                                 raw=True)
+        self.create_subscription(conv.Odometry, topics.GROUND_TRUTH, self._on_state,
+                                 topics.STREAM, raw=True)
 
     def _on_obstacles(self, msg: conv.MarkerArray) -> None:
         try:
@@ -50,7 +66,23 @@ class LidarNode(Node):
         except conv.MessageError as err:
             self.get_logger().error(f'rejected obstacles: {err}', throttle_duration_sec=1.0)
 
-    def _on_odom(self, data: bytes) -> None:
+    def _on_path(self, msg: conv.Path) -> None:
+        self._layout_part('path', msg, conv.path_to_waypoints)
+
+    def _on_start(self, msg: conv.PoseStamped) -> None:
+        self._layout_part('start', msg, lambda m: conv.pose_to_start(m)[0])
+
+    def _layout_part(self, name: str, msg, parse) -> None:
+        try:
+            self.layout[name] = (conv.layout_stamp(msg), parse(msg))
+        except (conv.MessageError, ValueError) as err:
+            self.get_logger().error(f'rejected {name}: {err}', throttle_duration_sec=1.0)
+            return
+        parts = [self.layout.get(n) for n in ('path', 'start')]
+        if all(parts) and parts[0][0] == parts[1][0]:  # one layout, one stamp
+            self.key = episode_key(parts[1][1], parts[0][1])
+
+    def _on_state(self, data: bytes) -> None:
         if self.spheres is None:
             self.get_logger().warn('no obstacles received yet: not scanning',
                                    throttle_duration_sec=2.0)
@@ -62,18 +94,32 @@ class LidarNode(Node):
             # flies a held action) that is all this node reads.
             stamp = wire.read_stamp(data)
             again, self.last = stamp == self.last, stamp
-            if not again and not self.clock.decides(self.clock.tick(stamp)):
+            tick = self.clock.tick(stamp)
+            if not again:
+                # A stamp that does not follow the previous one by a step starts an episode.
+                if self.last_tick is None or tick != self.last_tick + 1:
+                    self.first_tick = tick
+                self.last_tick = tick
+            if not again and not self.clock.decides(tick):
                 return
             stamp, x = wire.read_odometry(data)
         except conv.MessageError as err:
             self.get_logger().error(f'rejected odometry: {err}', throttle_duration_sec=1.0)
             return
-        self.pub.publish(self.scan(x, stamp))
+        if self.noise.active and self.key is None:
+            self.get_logger().warn('no layout (path, start_pose) received yet: not scanning',
+                                   throttle_duration_sec=2.0)
+            return
+        self.pub.publish(self.scan(x, stamp, tick - self.first_tick))
 
-    def scan(self, x: np.ndarray, stamp: tuple[int, int]) -> bytes:
-        """The serialised scan cloud of state ``x`` (13,), stamped (sec, nanosec)."""
+    def scan(self, x: np.ndarray, stamp: tuple[int, int], step: int = 0) -> bytes:
+        """The serialised scan cloud of state ``x`` (13,) at step ``step`` of the episode,
+        stamped (sec, nanosec)."""
         centers, radii = self.spheres
         ranges, euler = lidar.scan_states(x[None], centers[None], radii[None], self.config)
+        if self.noise.active:
+            ranges = noisy_ranges(ranges, np.array([self.key]), np.array([step]), self.noise,
+                                  self.config.max_range)
         dirs = lidar.ray_directions(euler[:, 2], euler[:, 1], self.config)[0]
         return self.codec.cloud(ranges[0], dirs, x[:3], self.config.max_range, stamp)
 

@@ -115,8 +115,8 @@ class PolicyNode(Node):
         self.sends_actions = command == 'action' or (command == 'auto' and not own_config)
         if not self.sends_actions and self.config.prevents_collisions:
             raise ValueError(
-                'collision prevention (velocity_command.stop_distance) runs where the obstacles '
-                'are known, in the sim node: send actions (command:=action, or auto with the '
+                'collision prevention (velocity_command.stop_distance) runs in the flight '
+                'controller the sim node hosts: send actions (command:=action, or auto with the '
                 "policy's config file given to every node as config:=..., twin --config)")
         self.pub = self.create_publisher(
             conv.JointState, topics.ACTION if self.sends_actions else topics.COMMAND,

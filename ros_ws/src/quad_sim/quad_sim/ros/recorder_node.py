@@ -21,6 +21,7 @@ TWIN_TOPICS = {
     topics.OBSTACLES: 'visualization_msgs/msg/MarkerArray',
     topics.START: 'geometry_msgs/msg/PoseStamped',
     topics.ODOM: 'nav_msgs/msg/Odometry',
+    topics.GROUND_TRUTH: 'nav_msgs/msg/Odometry',
     topics.SCAN: 'sensor_msgs/msg/PointCloud2',
     topics.COMMAND: 'sensor_msgs/msg/JointState',
     topics.ACTION: 'sensor_msgs/msg/JointState',

@@ -2,7 +2,8 @@
 
     report BAG [--out DIR]
 
-Reads the layout (``path``, ``obstacles``), the states (``odom``), the per-step episode status
+Reads the layout (``path``, ``obstacles``), the true states (``ground_truth``; ``odom``, the
+estimate, in a bag recorded before there was one), the per-step episode status
 and the scans; prints the thesis's metrics per bag (FR, CR, median APE, success, progress,
 episode time) over the episodes that ended (one the recording cut off before its end is counted
 apart, ``episodes_cut``, not scored as a failure; a bag cut short is read to its last complete
@@ -31,7 +32,8 @@ from quad_sim.ros import topics
 def episodes_of(records: list[bag.Record]) -> dict[str, object]:
     """Layout, trajectories, per-step status and LIDAR hits of the recorded episodes."""
     layout: dict[str, object] = {}
-    odom: dict[tuple[int, int], np.ndarray] = {}
+    states: dict[str, dict[tuple[int, int], np.ndarray]] = {topics.ODOM: {},
+                                                             topics.GROUND_TRUTH: {}}
     status: dict[tuple[int, int], dict[str, str]] = {}
     hits = []
     for r in records:
@@ -40,9 +42,9 @@ def episodes_of(records: list[bag.Record]) -> dict[str, object]:
             layout['path'] = conv.path_to_waypoints(r.message())
         elif topic == topics.OBSTACLES and 'obstacles' not in layout:
             layout['obstacles'] = conv.markers_to_spheres(r.message())
-        elif topic == topics.ODOM:
+        elif topic in states:
             m = r.message()
-            odom[conv.stamp_key(m.header.stamp)] = conv.odometry_to_state(m)
+            states[topic][conv.stamp_key(m.header.stamp)] = conv.odometry_to_state(m)
         elif topic == topics.STATUS:
             values = conv.status_values(r.message())
             # Keyed by episode and step: re-sent states repeat a key with the same values.
@@ -53,7 +55,8 @@ def episodes_of(records: list[bag.Record]) -> dict[str, object]:
             hits.extend(frames.enu_to_ned(cloud[ok, :3].astype(float)))
     if 'path' not in layout or not status:
         raise ValueError('the bag holds no path or no episode status: is it a twin recording?')
-    return {'layout': layout, 'odom': odom, 'status': status, 'hits': np.array(hits)}
+    truth = states[topics.GROUND_TRUTH] or states[topics.ODOM]
+    return {'layout': layout, 'truth': truth, 'status': status, 'hits': np.array(hits)}
 
 
 def summarize(data: dict[str, object], step_size: float) -> dict[str, float | int]:
@@ -89,7 +92,7 @@ def write(data: dict[str, object], summary: dict, out: Path, name: str,
     centers, radii = data['layout'].get('obstacles', (np.zeros((0, 3)), np.zeros(0)))
     waypoints = data['layout']['path']
     scenario = Scenario(name, waypoints, centers, radii, waypoints[0], 0.0)
-    trajectory = np.array([x[:3] for _, x in sorted(data['odom'].items())])
+    trajectory = np.array([x[:3] for _, x in sorted(data['truth'].items())])
     fig = plots.trajectory_figure([scenario], [trajectory], f'{name}: trajectory')
     if len(data['hits']):
         plots.add_points(fig, data['hits'], 'LIDAR hits')

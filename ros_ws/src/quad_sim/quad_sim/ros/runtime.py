@@ -61,6 +61,10 @@ CONFIG = Parameter('', 'SimConfig YAML file, the same file the trainer and the e
                        'own flight config)')
 """The ``config`` parameter of every node that simulates, senses or flies."""
 
+PROFILE = Parameter('ideal', "the world's disturbances: 'ideal', 'realistic', 'harsh' or a "
+                             'profile YAML file (docs/model.md §13)')
+"""The ``profile`` parameter of the nodes that make the world (the sim and the LIDAR)."""
+
 BUSY_POLL = non_negative(
     'lockstep: seconds to poll for the next message without sleeping after each answer (0: '
     'sleep at once); faster, at the cost of a busy core while the loop runs', 0.0)
@@ -116,9 +120,11 @@ def declare_parameters(node: Node, table: dict[str, Parameter]) -> SimpleNamespa
     return SimpleNamespace(**values)
 
 
-def sim_config(file: str) -> SimConfig:
-    """The SimConfig of a ``config`` parameter's value (:data:`CONFIG`)."""
-    return SimConfig.from_yaml(file) if file else SimConfig()
+def sim_config(file: str, profile: str = 'ideal') -> SimConfig:
+    """The SimConfig of a ``config`` parameter's value (:data:`CONFIG`), in the world of a
+    ``profile`` parameter's (:data:`PROFILE`)."""
+    config = SimConfig.from_yaml(file) if file else SimConfig()
+    return config.with_profile(profile)
 
 
 def help_text(name: str, table: dict[str, Parameter]) -> str:

@@ -2,9 +2,11 @@
 
 It waits for a complete layout (``path``, ``obstacles`` and ``start_pose`` with one stamp),
 starts an episode from it, and then steps :class:`BatchSimulator` (one vehicle): the same
-dynamics, collision and episode-end rules as the Gymnasium env. Each step publishes the new
-state (and ``/clock``) first and scores it (reward, collision, episode end; then the status)
-after, so that the LIDAR and policy nodes work on it meanwhile. ``/clock`` and the per-step
+dynamics, disturbances (its ``profile``), collision and episode-end rules as the Gymnasium env.
+Each step publishes the new state, as the vehicle's estimate (``odom``) and as the truth
+(``ground_truth``; the same message in the ideal world), and ``/clock`` first, and scores it
+(reward, collision, episode end; then the status) after, so that the LIDAR and policy nodes
+work on it meanwhile. ``/clock`` and the per-step
 status go out only while something subscribes to them; the episode's end always does.
 
 It flies either command it is sent, stamped with the stamp of the state it answers: rotor
@@ -12,7 +14,10 @@ forces (``cmd/rotor_forces``, applied as they are) or a policy's action (``cmd/a
 its config's action space), which it holds until the next decision and flies through that
 action space's inner loops (the autopilot's velocity, attitude and rate loops for
 ``velocity_command``) at every step, as the Gymnasium env does: an autopilot on board runs the
-fast loops, and the policy node only decides, every ``decision_interval`` steps.
+fast loops, and the policy node only decides, every ``decision_interval`` steps. The node
+hosts that flight controller, and hands it only the vehicle side's ``Sensing`` (the estimate,
+and the returns of its LIDAR model's latest scan: the LIDAR node's scan, drawn with the same
+keys, docs/model.md §13.7), with the config's latency.
 
 - ``lockstep``: step k runs only when the command stamped with step k's time arrives (with a
   held action: at the decisions' steps only; the steps in between follow at once); the
@@ -20,8 +25,9 @@ fast loops, and the policy node only decides, every ``decision_interval`` steps.
   state is re-sent every ``resend_period`` s of wall time (a late subscriber or a lost match
   cannot stall the loop; nodes answer a repeated stamp with the same command), and so is the
   final state of an ended episode. The first state of an episode waits for ``odom_subscribers``
-  subscribers and goes out twice before the loop starts, so a recorder or monitor that the
-  sim already sees has half a second to see the sim too: none misses a step. Each episode's
+  subscribers of ``odom`` and ``truth_subscribers`` of ``ground_truth`` and goes out twice
+  before the loop starts, so a recorder or monitor that the sim already sees has half a
+  second to see the sim too: none misses a step. Each episode's
   clock starts at a whole second at least one second after the previous one ended, so a
   stamp that does not follow the previous one by one step marks a new episode; and on a multiple
   of the decision interval, so the LIDAR and policy nodes tell the decisions' steps from the
@@ -55,7 +61,6 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
 
 from quad_sim.core.actions import held_action
-from quad_sim.core.autopilot import actions_to_forces
 from quad_sim.core.clock import DecisionClock
 from quad_sim.core.scenarios import Scenario
 from quad_sim.core.simulator import BatchSimulator
@@ -71,14 +76,18 @@ class SimNode(Node):
     PARAMETERS = {
         'mode': runtime.choice('lockstep or realtime', 'lockstep', topics.MODES),
         'config': runtime.CONFIG,
+        'profile': runtime.PROFILE,
         'command_timeout': runtime.positive(
             'realtime: age (s) of the latest command after which the failsafe acts', 0.1),
         'resend_period': runtime.positive(
             'wall seconds between re-sends of a state that waits for its command (lockstep: '
             "every state; realtime: an episode's first)", 0.5),
         'odom_subscribers': runtime.non_negative(
-            'lockstep: subscribers of odom (lidar, policy, recorder...) to wait for before '
-            'the first state, so none misses a step', 2),
+            'lockstep: subscribers of odom (policy, recorder...) to wait for before the first '
+            'state, so none misses a step', 1),
+        'truth_subscribers': runtime.non_negative(
+            'lockstep: subscribers of ground_truth (lidar, recorder...) to wait for before the '
+            'first state', 1),
         'busy_poll': runtime.BUSY_POLL,
     }
 
@@ -86,10 +95,11 @@ class SimNode(Node):
         super().__init__(self.NAME)
         p = runtime.declare_parameters(self, self.PARAMETERS)
         self.mode = p.mode
-        self.config = runtime.sim_config(p.config)
+        self.config = runtime.sim_config(p.config, p.profile)
         self.command_timeout = p.command_timeout
         self.resend_period = p.resend_period
         self.odom_subscribers = p.odom_subscribers
+        self.truth_subscribers = p.truth_subscribers
         self.busy_poll = p.busy_poll
         self.poll_until = 0.0  # runtime.spin polls until then
         self.dt = self.config.params.step_size
@@ -108,6 +118,7 @@ class SimNode(Node):
         self.sends = 0
         # Deep: with a held action the steps between two decisions go out in a burst.
         self.odom_pub = self.create_publisher(conv.Odometry, topics.ODOM, topics.DEEP)
+        self.truth_pub = self.create_publisher(conv.Odometry, topics.GROUND_TRUTH, topics.DEEP)
         self.status_pub = self.create_publisher(conv.DiagnosticStatus, topics.STATUS,
                                                 topics.DEEP)
         self.end_pub = self.create_publisher(conv.DiagnosticStatus, topics.EPISODE_END,
@@ -193,7 +204,8 @@ class SimNode(Node):
 
     def publish_state(self) -> None:
         if (self.mode == 'lockstep' and self.sim.steps[0] == 0
-                and self.odom_pub.get_subscription_count() < self.odom_subscribers):
+                and (self.odom_pub.get_subscription_count() < self.odom_subscribers
+                     or self.truth_pub.get_subscription_count() < self.truth_subscribers)):
             return  # the re-send timer tries again
         self.publish_odometry()
         self.publish_status()
@@ -204,7 +216,12 @@ class SimNode(Node):
         # and sent each step for nobody, they cost the lockstep loop ~15 % of the sim's time.
         if self.mode == 'lockstep' and self.clock_pub.get_subscription_count():
             self.clock_pub.publish(ClockMsg(clock=stamp))
-        self.odom_pub.publish(wire.odometry(self.sim.x[0], conv.stamp_key(stamp)))
+        key = conv.stamp_key(stamp)
+        truth = wire.odometry(self.sim.x[0], key)
+        estimate = self.sim.estimate
+        self.truth_pub.publish(truth)
+        self.odom_pub.publish(truth if estimate is self.sim.x else
+                              wire.odometry(estimate[0], key))
         self.sends += 1
 
     def publish_status(self, ended: bool = False) -> None:
@@ -229,8 +246,7 @@ class SimNode(Node):
         if self.sim.steps[0] == 0:
             self.first_step_wall = time.monotonic()
         if forces is None:
-            self.sim.integrate(actions_to_forces(self.held, self.sim.sensing(), self.config,
-                                                 self.sim.integral))
+            self.sim.integrate(self.sim.forces(self.held))
         else:
             self.sim.integrate(forces[None, :])
         self.tick += 1

@@ -9,6 +9,9 @@ from rclpy.qos import ReliabilityPolicy
 
 # Relative names, so a namespace or remapping moves the whole twin.
 ODOM = 'odom'
+"""The state estimate (what the vehicle's estimator reports): the vehicle side's."""
+GROUND_TRUTH = 'ground_truth'
+"""The true state: the world's (the LIDAR, the recorder)."""
 COMMAND = 'cmd/rotor_forces'
 ACTION = 'cmd/action'
 SCAN = 'scan'
