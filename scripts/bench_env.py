@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
-"""Environment throughput: the single Gymnasium env and the batched VecEnv.
+"""Environment throughput: the single Gymnasium env and the batched VecEnv, in the ideal world
+and in the realistic one (every disturbance on: wind through drag, a randomised airframe,
+rotor lag, the state estimate, LIDAR noise, latency), measured in one run.
 
 For ``3d-obstacles`` every vehicle is put 6 m in front of the surface of its first sphere, so
 every step casts all 225 rays against it. Vehicles hover (hover-force actions), so nothing
 ends an episode during the timing. Prints a markdown table: mode, scenario, N, steps, wall
-seconds (best of 3 runs), env-steps/s and the peak memory the stepping allocated (tracemalloc,
-in a separate pass), then the process's peak RSS.
+seconds (best of 3 runs) and env-steps/s per world, their ratio, and the peak memory the
+stepping allocated (tracemalloc, in a separate pass, realistic), then the process's peak RSS.
 
     python scripts/bench_env.py [--quick]
 """
@@ -32,6 +34,7 @@ SEED = 0
 # Hovering off course would end episodes by r_min: lift the limits so every step is timed
 # on the placed vehicles.
 ENDLESS = SimConfig(reward=RewardConfig(min_total=None, max_steps=2**62))
+WORLDS = {'ideal': ENDLESS, 'realistic': ENDLESS.with_profile('realistic')}
 
 
 def place_near_obstacles(sim) -> None:
@@ -44,8 +47,8 @@ def place_near_obstacles(sim) -> None:
     sim._sense(slice(None))  # refresh the observation at the new positions
 
 
-def single_env(scenario: str):
-    env = QuadPathColavEnv(scenario, ENDLESS)
+def single_env(scenario: str, config: SimConfig):
+    env = QuadPathColavEnv(scenario, config)
     env.reset(seed=SEED)
     place_near_obstacles(env.sim)
     action = np.full(4, HOVER, dtype=np.float32)
@@ -57,8 +60,8 @@ def single_env(scenario: str):
     return run, 1, env.sim
 
 
-def batched_env(scenario: str, n: int):
-    env = make_vec_env(n, scenario, seed=SEED, config=ENDLESS)
+def batched_env(scenario: str, n: int, config: SimConfig):
+    env = make_vec_env(n, scenario, seed=SEED, config=config)
     env.reset()
     place_near_obstacles(env.sim)
     actions = np.full((n, 4), HOVER, dtype=np.float32)
@@ -96,19 +99,25 @@ def main() -> None:
     rows = []
     for scenario in ('3d', '3d-obstacles'):
         steps = budget // 20
-        rows.append(('single', scenario, 1, steps, lambda s=scenario: single_env(s)))
+        rows.append(('single', scenario, 1, steps,
+                     lambda c, s=scenario: single_env(s, c)))
         for n in (1, 16, 256, 1024):
             steps = max(20, budget // max(n, 20))
-            rows.append(('batched', scenario, n, steps, lambda s=scenario, n=n: batched_env(s, n)))
+            rows.append(('batched', scenario, n, steps,
+                         lambda c, s=scenario, n=n: batched_env(s, n, c)))
     print(f'machine: {platform.processor() or platform.machine()}, '
           f'{os.cpu_count()} cores, numpy {np.__version__}\n')
-    print('| env | scenario | N | steps | wall s | env-steps/s | vehicles with obstacle in '
-          'range | peak step memory MiB |')
-    print('|---|---|---|---|---|---|---|---|')
+    print('| env | scenario | N | steps | env-steps/s ideal | env-steps/s realistic | '
+          'realistic / ideal | vehicles with obstacle in range | peak step memory MiB |')
+    print('|---|---|---|---|---|---|---|---|---|')
     for mode, scenario, n, steps, make in rows:
-        wall, peak, in_range = measure(make, steps)
-        print(f'| {mode} | {scenario} | {n} | {steps} | {wall:.2f} | {n * steps / wall:,.0f} '
-              f'| {in_range:.0%} | {peak:.1f} |', flush=True)
+        rates = {}
+        for world, config in WORLDS.items():
+            wall, peak, in_range = measure(lambda m=make, c=config: m(c), steps)
+            rates[world] = n * steps / wall
+        print(f'| {mode} | {scenario} | {n} | {steps} | {rates["ideal"]:,.0f} | '
+              f'{rates["realistic"]:,.0f} | {rates["realistic"] / rates["ideal"]:.2f} | '
+              f'{in_range:.0%} | {peak:.1f} |', flush=True)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f'\nprocess peak RSS: {rss:.0f} MiB')
 

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
-from quad_sim.core import frames
 from quad_sim.core import noise
 from quad_sim.core.dynamics import QuadParams
 
@@ -188,8 +188,8 @@ class LidarNoise:
     dropout: float = 0.0
     """Probability that a ray reads no return (the maximum range)."""
     spurious: float = 0.0
-    """Probability that a ray reads a spurious return, uniform between 0 and its true range
-    (dust, rain, a stray reflection)."""
+    """Probability that a ray that is not dropped reads a spurious return, uniform between 0
+    and its true range (dust, rain, a stray reflection)."""
 
     def __post_init__(self) -> None:
         _at_least('lidar.range_sigma', self.range_sigma)
@@ -361,28 +361,10 @@ class WorldState:
     def wind(self, steps: np.ndarray) -> np.ndarray:
         """The wind (N, 3), NED, m/s, over step ``steps`` (N,) of each episode; advances the
         turbulence filters by one step."""
-        a = self.decay
-        gain = np.sqrt(1.0 - a * a)
-        xi = noise.normals(self.keys, steps, noise.TURBULENCE, 3)
-        f = self.filters
-        # u: first order. v, w: white noise through 1/(1 + T s) twice; the output
-        # (√3 x1 + (1 - √3) x2) / √2 is the Dryden filter (1 + √3 T s) / (1 + T s)² of unit
-        # variance.
-        f[:, 0] = a[:, 0] * f[:, 0] + gain[:, 0] * xi[:, 0]
-        for axis, (one, two) in ((1, (1, 2)), (2, (3, 4))):
-            f[:, two] = a[:, axis] * f[:, two] + (1.0 - a[:, axis]) * f[:, one]
-            f[:, one] = a[:, axis] * f[:, one] + gain[:, axis] * xi[:, axis]
-        root3 = math.sqrt(3.0)
-        gust_u = self.sigma[:, 0] * f[:, 0]
-        gust_v = self.sigma[:, 1] * (root3 * f[:, 1] + (1.0 - root3) * f[:, 2]) / math.sqrt(2)
-        gust_w = self.sigma[:, 2] * (root3 * f[:, 3] + (1.0 - root3) * f[:, 4]) / math.sqrt(2)
-        # Longitudinal along the steady wind, lateral across it, vertical down.
-        speed = np.hypot(self.mean_wind[:, 0], self.mean_wind[:, 1])
-        safe = np.maximum(speed, 1e-12)
-        ex = np.where(speed > 0, self.mean_wind[:, 0] / safe, 1.0)
-        ey = np.where(speed > 0, self.mean_wind[:, 1] / safe, 0.0)
-        return self.mean_wind + np.stack((gust_u * ex - gust_v * ey, gust_u * ey + gust_v * ex,
-                                          gust_w), axis=-1)
+        out = np.empty((len(self.keys), 3))
+        _wind_rows(self.keys, np.asarray(steps, dtype=np.int64), self.decay, self.sigma,
+                   self.mean_wind, self.filters, out)
+        return out
 
     def rotor_forces(self, commanded: np.ndarray) -> np.ndarray:
         """The forces (N, 4) the rotors produce over this step for the commanded ones: each
@@ -399,21 +381,75 @@ class WorldState:
         its draw is then that of its step 0)."""
         a = self._bias_decay
         drift = self._bias_sigma * math.sqrt(1.0 - a * a)
-        keys = self.keys[rows]
-        self.bias[rows] = a * self.bias[rows] + drift * noise.normals(keys, steps,
-                                                                       noise.ESTIMATE_BIAS, 12)
-        error = self.bias[rows] + self._white * noise.normals(keys, steps,
-                                                               noise.ESTIMATE_NOISE, 12)
-        est = x.copy()
-        est[:, 0:3] += error[:, 0:3]
-        est[:, 7:10] += error[:, 3:6]
-        est[:, 10:13] += error[:, 9:12]
-        half = 0.5 * error[:, 6:9]
-        angle = np.sqrt(np.sum(half * half, axis=1, keepdims=True))
-        turn = np.concatenate((np.cos(angle), np.sinc(angle / np.pi) * half), axis=-1)
-        q = frames.quat_multiply(x[:, 3:7], turn)
-        est[:, 3:7] = q / np.linalg.norm(q, axis=1, keepdims=True)
-        return est
+        bias = self.bias[rows]  # a copy for an index array: written back below
+        out = np.empty_like(x)
+        _estimate_rows(self.keys[rows], np.asarray(steps, dtype=np.int64),
+                       np.ascontiguousarray(x, dtype=float), bias, a, drift, self._white, out)
+        self.bias[rows] = bias
+        return out
+
+
+# The per-step work of the disturbances, one vehicle at a time: a few dozen NumPy calls on
+# (N, 3) arrays cost more than the arithmetic for the single env (bench_env.py).
+
+@numba.njit(cache=True)
+def _wind_rows(keys, steps, decay, sigma, mean_wind, filters, out):
+    """u: first order. v, w: white noise through 1/(1 + T s) twice; the output
+    (√3 x1 + (1 - √3) x2) / √2 is the Dryden filter (1 + √3 T s) / (1 + T s)² of unit
+    variance. Longitudinal along the steady wind, lateral across it, vertical down."""
+    root3 = math.sqrt(3.0)
+    half2 = 1.0 / math.sqrt(2.0)
+    for n in range(keys.shape[0]):
+        f = filters[n]
+        gust = np.empty(3)
+        draws = noise._prefix(keys[n], steps[n], noise.TURBULENCE)
+        for axis in range(3):
+            a = decay[n, axis]
+            xi = noise._draw_normal(draws, axis)
+            if axis == 0:
+                f[0] = a * f[0] + math.sqrt(1.0 - a * a) * xi
+                gust[0] = sigma[n, 0] * f[0]
+            else:
+                one, two = 2 * axis - 1, 2 * axis
+                f[two] = a * f[two] + (1.0 - a) * f[one]
+                f[one] = a * f[one] + math.sqrt(1.0 - a * a) * xi
+                gust[axis] = sigma[n, axis] * (root3 * f[one] + (1.0 - root3) * f[two]) * half2
+        wx, wy = mean_wind[n, 0], mean_wind[n, 1]
+        speed = math.hypot(wx, wy)
+        ex, ey = (wx / speed, wy / speed) if speed > 0.0 else (1.0, 0.0)
+        out[n, 0] = wx + gust[0] * ex - gust[1] * ey
+        out[n, 1] = wy + gust[0] * ey + gust[1] * ex
+        out[n, 2] = mean_wind[n, 2] + gust[2]
+
+
+@numba.njit(cache=True)
+def _estimate_rows(keys, steps, x, bias, decay, drift, white, out):
+    """Biases advanced a step, then the error (bias + white noise) added: position,
+    velocity and rates; the attitude turned by the small rotation of its three."""
+    error = np.empty(12)
+    for n in range(keys.shape[0]):
+        walk = noise._prefix(keys[n], steps[n], noise.ESTIMATE_BIAS)
+        jitter = noise._prefix(keys[n], steps[n], noise.ESTIMATE_NOISE)
+        for i in range(12):
+            bias[n, i] = decay * bias[n, i] + drift[i] * noise._draw_normal(walk, i)
+            error[i] = bias[n, i] + white[i] * noise._draw_normal(jitter, i)
+        for i in range(13):
+            out[n, i] = x[n, i]
+        for i in range(3):
+            out[n, i] += error[i]
+            out[n, 7 + i] += error[3 + i]
+            out[n, 10 + i] += error[9 + i]
+        hx, hy, hz = 0.5 * error[6], 0.5 * error[7], 0.5 * error[8]
+        angle = math.sqrt(hx * hx + hy * hy + hz * hz)
+        scale = math.sin(angle) / angle if angle > 0.0 else 1.0
+        tw, tx, ty, tz = math.cos(angle), scale * hx, scale * hy, scale * hz
+        w, qx, qy, qz = x[n, 3], x[n, 4], x[n, 5], x[n, 6]
+        rw = w * tw - qx * tx - qy * ty - qz * tz
+        rx = w * tx + qx * tw + qy * tz - qz * ty
+        ry = w * ty - qx * tz + qy * tw + qz * tx
+        rz = w * tz + qx * ty - qy * tx + qz * tw
+        norm = math.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
+        out[n, 3], out[n, 4], out[n, 5], out[n, 6] = rw / norm, rx / norm, ry / norm, rz / norm
 
 
 def noisy_ranges(ranges: np.ndarray, keys: np.ndarray, steps: np.ndarray,
@@ -422,18 +458,29 @@ def noisy_ranges(ranges: np.ndarray, keys: np.ndarray, steps: np.ndarray,
     steps ``steps`` (N,): dropped rays read ``max_range``, spurious ones a uniform fraction of
     their range, returns their range plus Gaussian noise, within [0, max_range]."""
     n = len(ranges)
-    true = np.asarray(ranges, dtype=float).reshape(n, -1)
-    count = true.shape[1]
-    out = true.copy()
-    hit = true < max_range
-    if config.range_sigma > 0:
-        jitter = config.range_sigma * noise.normals(keys, steps, noise.LIDAR_RANGE, count)
-        out = np.where(hit, np.clip(true + jitter, 0.0, max_range), out)
-    if config.spurious > 0:
-        u = noise.uniforms(keys, steps, noise.LIDAR_SPURIOUS, 2 * count)
-        out = np.where(u[:, :count] < config.spurious, u[:, count:] * true, out)
-    if config.dropout > 0:
-        u = noise.uniforms(keys, steps, noise.LIDAR_DROPOUT, count)
-        out = np.where(u < config.dropout, max_range, out)
-    return out.astype(np.float32).reshape(ranges.shape)
+    true = np.ascontiguousarray(ranges, dtype=float).reshape(n, -1)
+    out = np.empty(true.shape, dtype=np.float32)
+    _noisy_rows(true, np.asarray(keys, dtype=np.uint64), np.asarray(steps, dtype=np.int64),
+                config.range_sigma, config.dropout, config.spurious, max_range, out)
+    return out.reshape(ranges.shape)
 
+
+@numba.njit(cache=True)
+def _noisy_rows(true, keys, steps, sigma, dropout, spurious, max_range, out):
+    """One uniform per ray picks what it reads (dropped with p_d, else spurious with p_s, else
+    its return), so a ray costs one draw, and a return one normal more."""
+    count = true.shape[1]
+    spurious_below = dropout + spurious * (1.0 - dropout)
+    for n in range(true.shape[0]):
+        jitter = noise._prefix(keys[n], steps[n], noise.LIDAR_RANGE)
+        fate = noise._prefix(keys[n], steps[n], noise.LIDAR_FATE)
+        for i in range(count):
+            r = true[n, i]
+            u = noise._draw_uniform(fate, i) if spurious_below > 0.0 else 1.0
+            if u < dropout:
+                r = max_range
+            elif u < spurious_below:
+                r *= noise._draw_uniform(fate, count + i)
+            elif sigma > 0.0 and r < max_range:
+                r = min(max(r + sigma * noise._draw_normal(jitter, i), 0.0), max_range)
+            out[n, i] = r

@@ -27,8 +27,7 @@ AIRFRAME = 3
 ESTIMATE_BIAS = 4
 ESTIMATE_NOISE = 5
 LIDAR_RANGE = 6
-LIDAR_DROPOUT = 7
-LIDAR_SPURIOUS = 8
+LIDAR_FATE = 7
 
 
 def episode_key(start_position: np.ndarray, waypoints: np.ndarray) -> np.uint64:
@@ -46,20 +45,26 @@ def _mix(z):
 
 
 @numba.njit(cache=True)
-def _uniform(key, step, stream, index):
-    """A uniform draw in (0, 1) for (key, step, stream, index)."""
+def _prefix(key, step, stream):
+    """The hash of (key, step, stream), which every index of that stream's draws extends."""
     z = _mix(key + _GOLDEN)
     z = _mix(z ^ (np.uint64(step) * _STEP))
-    z = _mix(z ^ (np.uint64(stream) * _STREAM))
-    z = _mix(z ^ (np.uint64(index) * _INDEX))
+    return _mix(z ^ (np.uint64(stream) * _STREAM))
+
+
+@numba.njit(cache=True)
+def _draw_uniform(prefix, index):
+    """The uniform draw in (0, 1) of ``index`` of a stream's :func:`_prefix`."""
+    z = _mix(prefix ^ (np.uint64(index) * _INDEX))
     return ((z >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
 
 
 @numba.njit(cache=True)
-def _normal(key, step, stream, index):
-    """A standard normal draw (Box-Muller on two uniforms of neighbouring indices)."""
-    u1 = _uniform(key, step, stream, 2 * index)
-    u2 = _uniform(key, step, stream, 2 * index + 1)
+def _draw_normal(prefix, index):
+    """The standard normal draw of ``index`` (Box-Muller on the uniforms 2 index and
+    2 index + 1)."""
+    u1 = _draw_uniform(prefix, 2 * index)
+    u2 = _draw_uniform(prefix, 2 * index + 1)
     return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
 
 
@@ -68,8 +73,9 @@ def uniforms(keys, steps, stream, count):
     """(N, count) uniform draws in (0, 1): row n keyed by ``keys[n]`` (uint64) at ``steps[n]``."""
     out = np.empty((keys.shape[0], count))
     for n in range(keys.shape[0]):
+        prefix = _prefix(keys[n], steps[n], stream)
         for i in range(count):
-            out[n, i] = _uniform(keys[n], steps[n], stream, i)
+            out[n, i] = _draw_uniform(prefix, i)
     return out
 
 
@@ -78,6 +84,7 @@ def normals(keys, steps, stream, count):
     """(N, count) standard normal draws: row n keyed by ``keys[n]`` (uint64) at ``steps[n]``."""
     out = np.empty((keys.shape[0], count))
     for n in range(keys.shape[0]):
+        prefix = _prefix(keys[n], steps[n], stream)
         for i in range(count):
-            out[n, i] = _normal(keys[n], steps[n], stream, i)
+            out[n, i] = _draw_normal(prefix, i)
     return out

@@ -232,8 +232,9 @@ class BatchSimulator:
                 seen_ranges = noisy_ranges(seen_ranges, self.world.keys[index], steps[scanning],
                                            cfg.disturbances.lidar, cfg.lidar.max_range)
             self.closeness[index] = lidar_grid(seen_ranges, cfg.lidar.max_range)
-            self.returns[index], self.hit[index] = scan_returns(seen_ranges, est[scanning],
-                                                                cfg.lidar)
+            if cfg.prevents_collisions:  # the only reader of the returns
+                self.returns[index], self.hit[index] = scan_returns(seen_ranges,
+                                                                    est[scanning], cfg.lidar)
         if full:
             self.tracking = tracking
             self._estimated_tracking = seen
