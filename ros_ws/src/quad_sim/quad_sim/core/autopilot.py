@@ -15,7 +15,6 @@ observed course error, ``χ_d = χ - π χ_e`` (``χ`` from the body velocity an
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -223,10 +222,17 @@ _NONE = np.zeros((0, 0, 3))
 _NO_HIT = np.zeros((0, 0), dtype=bool)
 
 
-@functools.lru_cache(maxsize=16)
+_BUILT: list = [None, None]  # the latest config and its autopilot
+
+
 def _autopilot(config) -> Autopilot:
-    return Autopilot(config.params, config.autopilot, config.velocity_command,
-                     config.course_blend_speed, config.reward.safety_radius)
+    # Every step asks for the same config: compared by identity (hashing a SimConfig costs
+    # ~10 us, building an autopilot as much).
+    if _BUILT[0] is not config:
+        _BUILT[:] = [config, Autopilot(config.params, config.autopilot,
+                                       config.velocity_command, config.course_blend_speed,
+                                       config.reward.safety_radius)]
+    return _BUILT[1]
 
 
 def actions_to_forces(
