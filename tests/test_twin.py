@@ -229,6 +229,9 @@ def test_realtime_sim_flies_the_held_action_between_decisions(tmp_path, procs, w
     # ...and only a stall beyond the action's 0.6 s costs any after it.
     assert int(last[-1]['missed_commands']) - int(last[0]['missed_commands']) < 100
     assert float(last[-1]['progress']) > 0.05  # it flew along the path meanwhile
+    # The final status carries what DDS and the vehicle side took from state to command.
+    median, p99 = (float(last[-1][k]) for k in ('latency_median_ms', 'latency_p99_ms'))
+    assert 0.0 < median <= p99 < 1000.0
 
 
 def test_bad_parameter_is_a_clear_error_at_start(procs):

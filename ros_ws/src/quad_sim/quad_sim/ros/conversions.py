@@ -377,7 +377,10 @@ def status_message(values: dict[str, object]) -> DiagnosticStatus:
         name='quad_sim/episode',
         message=end or 'running',
         hardware_id='quad_sim',
-        values=[KeyValue(key=k, value=str(values.get(k, ''))) for k in STATUS_KEYS],
+        # Every status has the keys in order; an episode's last ones add what they carry
+        # (realtime: its latency figures).
+        values=[KeyValue(key=k, value=str(values.get(k, ''))) for k in STATUS_KEYS]
+        + [KeyValue(key=k, value=str(v)) for k, v in values.items() if k not in STATUS_KEYS],
     )
 
 

@@ -41,7 +41,11 @@ keys, docs/model.md §13.7), with the config's latency.
   throttled warning, until a fresh command arrives (an action stays fresh a decision
   period, ``decision_interval`` steps, longer: the next comes only then). Only a command
   stamped with one of the episode's states that is still that fresh is flown: one for a
-  state this sim did not send (a peer's) is ignored, with a throttled warning.
+  state this sim did not send (a peer's) is ignored, with a throttled warning. The latency
+  from a state's publication to the arrival of the command that answers it (what DDS and the
+  vehicle side take: the realtime twin's counterpart of a profile's ``latency``) is logged
+  at each episode's end, median and p99, and carried in its final status
+  (``latency_median_ms``, ``latency_p99_ms``).
 
 Service ``reset`` (std_srvs/Trigger) restarts the episode from the current layout; a new
 layout (path_node's ``next_episode``) starts a new one by itself.
@@ -52,6 +56,8 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import OrderedDict
+from collections import deque
 
 import numpy as np
 from rclpy.clock import Clock
@@ -69,6 +75,22 @@ from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics
 from quad_sim.ros import wire
+
+LATENCY_WINDOW = 10_000
+"""States remembered, and latencies kept, for the realtime latency figures."""
+
+
+class _Bounded(OrderedDict):
+    """A mapping that forgets its oldest entries beyond ``size``."""
+
+    def __init__(self, size: int) -> None:
+        super().__init__()
+        self.size = size
+
+    def __setitem__(self, key, value) -> None:
+        super().__setitem__(key, value)
+        if len(self) > self.size:
+            self.popitem(last=False)
 
 
 class SimNode(Node):
@@ -116,6 +138,10 @@ class SimNode(Node):
         self.clock = DecisionClock.for_config(self.config)
         self.missed = 0
         self.sends = 0
+        # Realtime: when each recent state went out, and the latencies of the commands that
+        # answered them (bounded windows: a long run must not grow the node).
+        self.published: OrderedDict[tuple[int, int], float] = _Bounded(LATENCY_WINDOW)
+        self.latency_ms: deque[float] = deque(maxlen=LATENCY_WINDOW)
         # Deep: with a held action the steps between two decisions go out in a burst.
         self.odom_pub = self.create_publisher(conv.Odometry, topics.ODOM, topics.DEEP)
         self.truth_pub = self.create_publisher(conv.Odometry, topics.GROUND_TRUTH, topics.DEEP)
@@ -185,6 +211,8 @@ class SimNode(Node):
         self.last_reward = 0.0
         self.armed_after = time.monotonic()  # a command after this arms the episode
         self.waiting = 0  # realtime timer ticks spent waiting for it
+        self.published.clear()
+        self.latency_ms.clear()
         self.get_logger().info(f'episode {self.episode} starts at t = {self.tick * self.dt:g} s')
         self.publish_state()
 
@@ -222,6 +250,8 @@ class SimNode(Node):
         self.truth_pub.publish(truth)
         self.odom_pub.publish(truth if estimate is self.sim.x else
                               wire.odometry(estimate[0], key))
+        if self.mode == 'realtime':
+            self.published[key] = time.monotonic()
         self.sends += 1
 
     def publish_status(self, ended: bool = False) -> None:
@@ -236,10 +266,19 @@ class SimNode(Node):
             'end_reason': self.end_reason, 'missed_commands': self.missed,
             'wall_time_s': (0.0 if self.first_step_wall is None
                             else round(time.monotonic() - self.first_step_wall, 6)),
+            **(self.latency() if self.end_reason else {}),  # the final state's, re-sent too
         })
         self.status_pub.publish(status)
         if ended:
             self.end_pub.publish(status)
+
+    def latency(self) -> dict[str, float]:
+        """Realtime: median and p99 of the episode's state-to-command latencies, ms."""
+        if not self.latency_ms:
+            return {}
+        values = np.asarray(self.latency_ms)
+        return {'latency_median_ms': round(float(np.median(values)), 3),
+                'latency_p99_ms': round(float(np.percentile(values, 99)), 3)}
 
     def step(self, forces: np.ndarray | None) -> None:
         """One step with rotor forces (4,), or None: those of the held action."""
@@ -260,9 +299,12 @@ class SimNode(Node):
         if reason:
             self.running = False
             self.end_reason = reason.label
+            lat = self.latency()
             self.get_logger().info(
                 f'episode {self.episode} ended: {reason.label} after {self.sim.steps[0]} '
-                f'steps, progress {self.sim.tracking.progress[0]:.3f}')
+                f'steps, progress {self.sim.tracking.progress[0]:.3f}'
+                + (f'; state-to-command latency median {lat["latency_median_ms"]} ms, p99 '
+                   f'{lat["latency_p99_ms"]} ms' if lat else ''))
         self.publish_status(ended=bool(reason))
         if self.busy_poll and self.running:
             self.poll_until = time.monotonic() + self.busy_poll
@@ -294,6 +336,9 @@ class SimNode(Node):
                     'published within its freshness', throttle_duration_sec=1.0)
                 return
             self.command, self.held, self.command_wall = forces, action, time.monotonic()
+            sent = self.published.get(stamp)
+            if sent is not None:
+                self.latency_ms.append(1e3 * (self.command_wall - sent))
         elif self.running and stamp == conv.stamp_key(self.stamp):
             # The first state goes out twice, a re-send period apart, before the loop runs: a
             # subscriber we already see may not see us yet, and gets that time to match.
