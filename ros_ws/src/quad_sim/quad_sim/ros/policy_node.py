@@ -14,7 +14,7 @@ decision, so in lockstep the loop goes round once per decision); ``rotor_forces`
 rotor forces only; ``auto`` (the default) sends actions where the sim shares this node's config
 (the ``config`` parameter, which the twin and the launch file give every node) and rotor forces
 where the node flies a trained policy's own config, which the sim does not know (a config with
-collision prevention takes actions: the sim node, which knows the obstacles, runs it). It waits
+collision prevention takes actions: it runs in the flight controller the sim node hosts). It waits
 for the scan with the state's stamp only where the controller reads one: a trained policy's
 decisions (and the first state it sees, if it joined mid-episode). The held action in between
 is flown from the state alone, and so is the baseline, which never looks at the LIDAR and does
