@@ -23,10 +23,10 @@ services:
     command: ros2 run quad_sim path_node --ros-args -p scenario:=3d-obstacles -p seed:=0
   sim:
     <<: *node
-    command: ros2 run quad_sim sim_node --ros-args -p mode:=lockstep -p profile:=ideal -p odom_subscribers:=2 -p truth_subscribers:=2 -p busy_poll:=0.005
+    command: ros2 run quad_sim sim_node --ros-args -p mode:=lockstep -p odom_subscribers:=2 -p truth_subscribers:=2 -p busy_poll:=0.005
   lidar:
     <<: *node
-    command: ros2 run quad_sim lidar_node --ros-args -p profile:=ideal
+    command: ros2 run quad_sim lidar_node
   policy:
     <<: *node
     command: ros2 run quad_sim policy_node --ros-args -p controller:=baseline -p command:=auto -p busy_poll:=0.005

@@ -188,12 +188,12 @@ def test_the_estimates_errors_have_their_sigmas_and_the_bias_drifts():
 
 def test_latency_delays_the_command_by_its_steps():
     # Thesis rotor forces, a decision every step: with 20 ms of latency the actions given at
-    # step k act at k + 2, the first two steps flying none (zeros), bit for bit.
+    # step k act at k + 2, the first two steps flying the first, bit for bit.
     rng = np.random.default_rng(0)
     actions = rng.uniform(-0.3, -0.1, (30, 1, 4))
     late = hovering(1, SimConfig(disturbances=Disturbances(latency=0.02)))
     now = hovering(1, SimConfig())
-    shifted = np.concatenate((np.zeros((2, 1, 4)), actions[:-2]))
+    shifted = np.concatenate((actions[:1], actions[:1], actions[:-2]))
     for given, acting in zip(actions, shifted):
         late.step_actions(given)
         now.step_actions(acting)

@@ -42,5 +42,5 @@ def test_the_robustness_command_writes_its_table_and_figure(tmp_path, capsys):
     for ext in ('csv', 'md', 'png'):
         assert (out / f'robustness.{ext}').stat().st_size > 0
     assert '| baseline | wind | 6 m/s | 2 |' in capsys.readouterr().out
-    assert main(['robustness', '--controller', 'baseline', '--winds', '-1', '--out',
-                 str(out)]) == 2
+    for bad in (['--winds', '-1'], ['--winds', '60'], ['--winds', '--lidar-sigmas']):
+        assert main(['robustness', '--controller', 'baseline', *bad, '--out', str(out)]) == 2

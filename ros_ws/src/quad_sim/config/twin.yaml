@@ -21,8 +21,8 @@ sim_node:
     mode: lockstep
     # SimConfig YAML file, the same file the trainer and the evaluation take ('': the thesis's defaults; for the policy node, its policy's own flight config)
     config: ''
-    # the world's disturbances: 'ideal', 'realistic', 'harsh' or a profile YAML file (docs/model.md §13)
-    profile: ideal
+    # the world's disturbances: 'ideal', 'realistic', 'harsh' or a profile YAML file (docs/model.md §13); '': the config's own (a policy's flight config: ideal)
+    profile: ''
     # realtime: age (s) of the latest command after which the failsafe acts
     command_timeout: 0.1
     # wall seconds between re-sends of a state that waits for its command (lockstep: every state; realtime: an episode's first)
@@ -37,8 +37,8 @@ lidar_node:
   ros__parameters:
     # SimConfig YAML file, the same file the trainer and the evaluation take ('': the thesis's defaults; for the policy node, its policy's own flight config)
     config: ''
-    # the world's disturbances: 'ideal', 'realistic', 'harsh' or a profile YAML file (docs/model.md §13)
-    profile: ideal
+    # the world's disturbances: 'ideal', 'realistic', 'harsh' or a profile YAML file (docs/model.md §13); '': the config's own (a policy's flight config: ideal)
+    profile: ''
 policy_node:
   ros__parameters:
     # 'baseline', a shipped policy's name ('default'), a policy folder or a .zip

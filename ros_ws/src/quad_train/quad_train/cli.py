@@ -19,7 +19,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     # A policy flies its own flight config unless one is given (and checked against it).
     controller, config = load_controller(
         args.controller, SimConfig.from_yaml(args.config) if args.config else None)
-    config = (config or SimConfig()).with_profile(args.profile)
+    config = config or SimConfig()
+    if args.profile:
+        config = config.with_profile(args.profile)
     start = time.perf_counter()
     results = evaluate(controller, args.scenario, args.episodes, args.seed, config, args.out,
                        progress=not args.quiet, label=args.controller)
@@ -130,10 +132,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument('--config', default=None,
                     help="simulator config YAML (default: a policy's own flight config, the "
                          "thesis's for the baseline)")
-    ev.add_argument('--profile', default='ideal',
+    ev.add_argument('--profile', default=None,
                     help="the world to fly in: 'ideal', 'realistic', 'harsh' or a profile "
                          'YAML file (wind, drag, model error, sensor noise, latency; default: '
-                         'ideal)')
+                         "the config's own, ideal for every policy's flight config)")
     ev.add_argument('--out', default='runs/evaluate', help='output folder')
     ev.add_argument('--quiet', action='store_true', help='no progress output')
     ev.set_defaults(func=_evaluate)

@@ -191,7 +191,7 @@ def write_report(
 
     out_dir.mkdir(parents=True, exist_ok=True)
     files = [out_dir / 'results.json', out_dir / 'results.md']
-    profile = config.disturbances.name
+    profile = config.disturbances.label
     files[0].write_text(json.dumps({n: {**r.metrics, 'profile': profile}
                                     for n, r in results.items()}, indent=2) + '\n')
     files[1].write_text(f'# Evaluation: {label}, profile {profile}\n\n'

@@ -99,23 +99,26 @@ def robustness(
     for name, levels in (('winds', winds), ('lidar_sigmas', lidar_sigmas)):
         if any(not (v >= 0 and math.isfinite(v)) for v in levels):
             raise ValueError(f'{name} must be finite and >= 0, got {list(levels)}')
+    if not winds and not lidar_sigmas:
+        raise ValueError('no levels: give winds, LIDAR sigmas or both')
+    # Every world and controller first: a bad level or name fails before anything flies.
+    worlds = [(axis, float(level), level_world(base, axis, level))
+              for axis, levels in (('wind', winds), ('lidar_sigma', lidar_sigmas))
+              for level in levels]
     loaded = [(name, *load_controller(name, None)) for name in controllers]
     points = []
-    for axis, levels in (('wind', winds), ('lidar_sigma', lidar_sigmas)):
-        for level in levels:
-            world = level_world(base, axis, level)
-            for name, controller, config in loaded:
-                flown = (config or SimConfig()).with_profile(world)
-                result = run_episodes(controller, scenario, episodes, seed, flown)
-                m = result.metrics
-                n = int(m['episodes'])
-                points.append(Point(name, axis, float(level), n,
-                                    round(m['failure_rate'] * n),
-                                    round(m['collision_rate'] * n), m['median_ape_m']))
-                if progress:
-                    p = points[-1]
-                    print(f'  {name} at {axis} {level:g}: FR {p.failure_rate:.2f}, '
-                          f'CR {p.collision_rate:.2f}', file=sys.stderr)
+    for axis, level, world in worlds:
+        for name, controller, config in loaded:
+            flown = (config or SimConfig()).with_profile(world)
+            result = run_episodes(controller, scenario, episodes, seed, flown)
+            m = result.metrics
+            n = int(m['episodes'])
+            points.append(Point(name, axis, level, n, round(m['failure_rate'] * n),
+                                round(m['collision_rate'] * n), m['median_ape_m']))
+            if progress:
+                p = points[-1]
+                print(f'  {name} at {axis} {level:g}: FR {p.failure_rate:.2f}, '
+                      f'CR {p.collision_rate:.2f}', file=sys.stderr)
     return points
 
 

@@ -45,6 +45,13 @@ class DecisionClock:
         """The step of the twin's clock that a stamp (sec, nanosec) marks."""
         return round((stamp[0] + stamp[1] * 1e-9) / self.step_size)
 
+    def starts_episode(self, last_tick: int | None, tick: int) -> bool:
+        """Whether a state at ``tick`` after one at ``last_tick`` (None: none yet) is the
+        first of a new episode: a step back, or a gap of a second or more (what
+        :meth:`episode_start` leaves between episodes); a shorter gap is a lost state."""
+        return (last_tick is None or tick < last_tick
+                or tick - last_tick >= round(1.0 / self.step_size))
+
     def episode_start(self, last_tick: int) -> int:
         """The tick a new episode starts on after one that ended at ``last_tick``: on a
         whole second at least one second later (every node sees the episode boundary as a

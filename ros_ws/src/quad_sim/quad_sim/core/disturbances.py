@@ -215,8 +215,8 @@ class Disturbances:
     latency: float = 0.0
     """Delay from the state a decision is made on to the moment its command acts, s
     (rounded to whole steps; the previous command acts until then)."""
-    name: str = 'ideal'
-    """The profile's name, carried into results."""
+    name: str = ''
+    """The profile's name (a profile file's stem by default), carried into results."""
 
     def __post_init__(self) -> None:
         _at_least('latency', self.latency)
@@ -228,6 +228,13 @@ class Disturbances:
         """A profile by name or file (what a config file's ``disturbances: realistic``
         means)."""
         return load_profile(name)
+
+    @property
+    def label(self) -> str:
+        """What results call this world: its name, else ``ideal`` or ``custom``."""
+        if self.name:
+            return self.name
+        return 'ideal' if self == Disturbances() else 'custom'
 
     def latency_steps(self, step_size: float) -> int:
         return round(self.latency / step_size)
@@ -334,7 +341,8 @@ class WorldState:
         # model does (its speed floored: the process of a near-calm episode is near zero).
         carry = np.maximum(speed, 0.5)
         self.decay[rows] = np.exp(-carry[:, None] * self.dt / lengths)
-        z = noise.normals(self.keys[rows], zero, noise.TURBULENCE, 5)
+        # (indices 3-7 of step 0: the first step's innovations take 0-2)
+        z = noise.normals(self.keys[rows], zero, noise.TURBULENCE, 8)[:, 3:]
         # The stationary start: x1 ~ N(0, 1), and a second stage of variance 1/2 with
         # covariance 1/2 with the first.
         self.filters[rows] = np.stack((z[:, 0], z[:, 1], 0.5 * z[:, 1] + 0.5 * z[:, 2],

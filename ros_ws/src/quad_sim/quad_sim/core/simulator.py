@@ -193,7 +193,6 @@ class BatchSimulator:
         self.world.reset(rows, np.array([episode_key(sc.start_position, sc.waypoints)
                                          for sc in scenarios], dtype=np.uint64))
         self.integral[rows] = 0.0
-        self._given[:, rows] = 0.0
         if self.config.disturbances.estimate.active:
             self._estimate[rows] = self.world.estimate(self.x[rows], self.steps[rows], rows)
         self._sense(rows)
@@ -270,18 +269,30 @@ class BatchSimulator:
 
     def forces(self, actions: np.ndarray) -> np.ndarray:
         """The rotor forces (N, 4) that actions (N, 4) in [-1, 1] given at this step ask for
-        (:func:`actions_to_forces`), flown from the vehicle side's :meth:`sensing`. With
-        latency, the action given at step k acts from step k + latency on (the one before it
-        until then): call once per step, before :meth:`integrate`."""
-        acting = actions = checked_actions(actions)
+        (:func:`actions_to_forces`), flown from the vehicle side's :meth:`sensing`, after the
+        latency (:meth:`give`): call once per step, before :meth:`integrate`."""
+        return actions_to_forces(self.give(actions), self.sensing(), self.config,
+                                 self.integral)
+
+    def give(self, actions: np.ndarray) -> np.ndarray:
+        """The actions (N, 4) acting at this step when ``actions`` are given at it: with
+        latency, those given ``latency`` steps before (an episode's first until then).
+        Every step must give its action once, whatever flies it (the twin's failsafe too).
+
+        Raises:
+            ValueError: actions of the wrong shape, or NaN/inf among them.
+        """
+        actions = checked_actions(actions)
         if actions.shape[0] != self.num_vehicles:
             raise ValueError(f'actions must have shape ({self.num_vehicles}, 4), got '
                              f'{actions.shape}')
-        if self._latency:
-            every = np.arange(self.num_vehicles)
-            self._given[self.steps % (self._latency + 1), every] = actions
-            acting = self._given[(self.steps - self._latency) % (self._latency + 1), every]
-        return actions_to_forces(acting, self.sensing(), self.config, self.integral)
+        if not self._latency:
+            return actions
+        every = np.arange(self.num_vehicles)
+        first = self.steps == 0
+        self._given[:, first] = actions[first]  # before its first command: that command
+        self._given[self.steps % (self._latency + 1), every] = actions
+        return self._given[(self.steps - self._latency) % (self._latency + 1), every]
 
     def step(self, forces: np.ndarray) -> StepResult:
         """Apply rotor forces (N, 4), N, for one step and evaluate the new state:

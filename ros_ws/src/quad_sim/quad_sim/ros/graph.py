@@ -37,9 +37,10 @@ class Options:
     config: str = field(default='', metadata={
         'help': "SimConfig YAML for every node (default: the policy's own flight config, the "
                 "thesis's for the baseline)"})
-    profile: str = field(default='ideal', metadata={
+    profile: str = field(default='', metadata={
         'help': "the world's disturbances: 'ideal', 'realistic', 'harsh' or a profile YAML "
-                'file (the sim and LIDAR nodes)'})
+                "file, for the sim and LIDAR nodes (default: the config's own, ideal for a "
+                "policy's flight config)"})
     command: str = field(default='auto', metadata={
         'help': "what the policy node sends: 'action' once per decision (the sim flies it), "
                 "'rotor_forces' every step, 'auto' actions unless the policy node flies a "
@@ -106,6 +107,7 @@ def nodes(options: Options) -> list[NodeSpec]:
     poll = {'busy_poll': options.busy_poll} if lockstep else {}
     config = flight_config(options)
     config = {'config': config} if config else {}
+    world = {'profile': options.profile} if options.profile else {}
     out = []
     if options.record:
         out.append(NodeSpec('recorder_node', {'output': options.record, **sim_time}))
@@ -113,11 +115,11 @@ def nodes(options: Options) -> list[NodeSpec]:
         NodeSpec('path_node', {'scenario': options.scenario, 'seed': options.seed}),
         # The policy node (the estimate), the LIDAR node (the truth), and the recorder and any
         # observer, must all see the episode's first state.
-        NodeSpec('sim_node', {'mode': options.mode, 'profile': options.profile,
+        NodeSpec('sim_node', {'mode': options.mode,
                               'odom_subscribers': 1 + bool(options.record) + options.observers,
                               'truth_subscribers': 1 + bool(options.record),
-                              **poll, **config}),
-        NodeSpec('lidar_node', {'profile': options.profile, **config}),
+                              **poll, **config, **world}),
+        NodeSpec('lidar_node', {**config, **world}),
         NodeSpec('policy_node', {'controller': options.controller, 'command': options.command,
                                  **poll, **config}),
     ]

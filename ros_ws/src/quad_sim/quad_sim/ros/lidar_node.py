@@ -45,6 +45,7 @@ class LidarNode(Node):
         self.layout: dict[str, tuple] = {}
         self.key: np.uint64 | None = None
         self.first_tick = self.last_tick = None
+        self.start: np.ndarray | None = None  # the episode's first position, once seen
         # The ray loop compiles on its first call (or loads from Numba's cache): now, rather
         # than on the first state of a realtime run.
         lidar.scan(np.zeros((1, 3)), np.zeros(1), np.zeros(1), np.zeros((1, 0, 3)),
@@ -57,8 +58,10 @@ class LidarNode(Node):
             runtime.subscribe(self, conv.PoseStamped, topics.START, self._on_start,
                               topics.LATCHED)
         self.codec = wire.CloudCodec(self.config.shape)
+        # Deep: every state counts the episode's steps, and with a held action the steps
+        # between two decisions go out in a burst.
         self.create_subscription(conv.Odometry, topics.GROUND_TRUTH, self._on_state,
-                                 topics.STREAM, raw=True)
+                                 topics.DEEP, raw=True)
 
     def _on_obstacles(self, msg: conv.MarkerArray) -> None:
         try:
@@ -83,34 +86,46 @@ class LidarNode(Node):
             self.key = episode_key(parts[1][1], parts[0][1])
 
     def _on_state(self, data: bytes) -> None:
+        try:
+            # The stamp alone first: between decisions (in a burst of states, when the sim
+            # flies a held action) that is all this node reads.
+            stamp = wire.read_stamp(data)
+        except conv.MessageError as err:
+            self.get_logger().error(f'rejected odometry: {err}', throttle_duration_sec=1.0)
+            return
+        again, self.last = stamp == self.last, stamp
+        tick = self.clock.tick(stamp)
+        if not again:  # every state counts the episode's steps, scanned or not
+            if self.clock.starts_episode(self.last_tick, tick):
+                self.first_tick, self.start = tick, None
+            self.last_tick = tick
         if self.spheres is None:
             self.get_logger().warn('no obstacles received yet: not scanning',
                                    throttle_duration_sec=2.0)
             return
         if not self.pub.get_subscription_count():
             return
+        if not again and not self.clock.decides(tick):
+            return
         try:
-            # The stamp alone first: between decisions (in a burst of states, when the sim
-            # flies a held action) that is all this node reads.
-            stamp = wire.read_stamp(data)
-            again, self.last = stamp == self.last, stamp
-            tick = self.clock.tick(stamp)
-            if not again:
-                # A stamp that does not follow the previous one by a step starts an episode.
-                if self.last_tick is None or tick != self.last_tick + 1:
-                    self.first_tick = tick
-                self.last_tick = tick
-            if not again and not self.clock.decides(tick):
-                return
             stamp, x = wire.read_odometry(data)
         except conv.MessageError as err:
             self.get_logger().error(f'rejected odometry: {err}', throttle_duration_sec=1.0)
             return
-        if self.noise.active and self.key is None:
-            self.get_logger().warn('no layout (path, start_pose) received yet: not scanning',
-                                   throttle_duration_sec=2.0)
+        if tick == self.first_tick:
+            self.start = x[:3].copy()  # where the episode starts: its layout's start pose
+        if self.noise.active and not self.knows_layout():
+            self.get_logger().warn("this episode's layout (path, start_pose) not received "
+                                   'yet: not scanning', throttle_duration_sec=2.0)
             return
         self.pub.publish(self.scan(x, stamp, tick - self.first_tick))
+
+    def knows_layout(self) -> bool:
+        """Whether the latest layout is the running episode's (its start pose is where the
+        episode's first state was): its key draws the noise. A layout comes on topics of its
+        own, so an episode's first state can come before it."""
+        return (self.key is not None and self.start is not None
+                and np.array_equal(self.layout['start'][1], self.start))
 
     def scan(self, x: np.ndarray, stamp: tuple[int, int], step: int = 0) -> bytes:
         """The serialised scan cloud of state ``x`` (13,) at step ``step`` of the episode,

@@ -4,7 +4,7 @@ For every state (``odom``) it builds exactly the observation the Gymnasium env g
 (:mod:`quad_sim.core.observation`, the same closest-point tracking), asks the controller
 (``baseline``, ``default`` = the shipped policy, or a policy ``.zip``) on the first step of
 every decision (``decision_interval`` steps, on the sim's grid:
-:class:`~quad_sim.core.decisions.DecisionClock`; the action is held in between, as in the env;
+:class:`~quad_sim.core.clock.DecisionClock`; the action is held in between, as in the env;
 a config with ``observe_action`` shows the controller the previous decision's action, zeros on
 an episode's first, as the env does), and publishes the command, stamped like the state it
 answers. ``command`` says which: ``action`` publishes the action once per decision on
@@ -106,6 +106,7 @@ class PolicyNode(Node):
         self.first_tick = 0  # of the current episode
         self.prepared: tuple[tuple[int, int], tuple[np.ndarray, np.ndarray, int]] | None = None
         self.tracking = None  # at the previous step, None at the start of an episode
+        self.integral = np.zeros((1, 3))  # rotor forces: the velocity loop's, this episode
         self.action: np.ndarray | None = None  # of the current decision
         self.decided: tuple[int, int] | None = None  # the stamp of the latest decision
         # The latest latencies (a bounded window: a long run must not grow the node).
@@ -170,9 +171,10 @@ class PolicyNode(Node):
         if self.prepared is not None and self.prepared[0] == key:
             return self.prepared[1]
         tick = self.clock.tick(key)
-        if self.last_tick is None or tick != self.last_tick + 1:
+        if self.clock.starts_episode(self.last_tick, tick):
             self.tracking = None  # a new episode: tracking restarts at s = 0
             self.decided = None
+            self.integral[:] = 0.0
             self.first_tick = tick
         self.last_tick = tick
         self.tracking, nav = observe_navigation(self.path, x[None], self.config.lookaheads,
@@ -223,7 +225,8 @@ class PolicyNode(Node):
             msg = wire.action(self.action[0], self.config.action, key)
         else:
             sensing = Sensing(x[None], nav, *no_returns(1, self.config.lidar))
-            msg = wire.command(actions_to_forces(self.action, sensing, self.config)[0], key)
+            msg = wire.command(
+                actions_to_forces(self.action, sensing, self.config, self.integral)[0], key)
         self.last = (key, msg)
         self.pub.publish(msg)
         if self.busy_poll:

@@ -61,8 +61,9 @@ CONFIG = Parameter('', 'SimConfig YAML file, the same file the trainer and the e
                        'own flight config)')
 """The ``config`` parameter of every node that simulates, senses or flies."""
 
-PROFILE = Parameter('ideal', "the world's disturbances: 'ideal', 'realistic', 'harsh' or a "
-                             'profile YAML file (docs/model.md §13)')
+PROFILE = Parameter('', "the world's disturbances: 'ideal', 'realistic', 'harsh' or a profile "
+                        "YAML file (docs/model.md §13); '': the config's own (a policy's flight "
+                        'config: ideal)')
 """The ``profile`` parameter of the nodes that make the world (the sim and the LIDAR)."""
 
 BUSY_POLL = non_negative(
@@ -120,11 +121,11 @@ def declare_parameters(node: Node, table: dict[str, Parameter]) -> SimpleNamespa
     return SimpleNamespace(**values)
 
 
-def sim_config(file: str, profile: str = 'ideal') -> SimConfig:
+def sim_config(file: str, profile: str = '') -> SimConfig:
     """The SimConfig of a ``config`` parameter's value (:data:`CONFIG`), in the world of a
-    ``profile`` parameter's (:data:`PROFILE`)."""
+    ``profile`` parameter's (:data:`PROFILE`; '': the config's own)."""
     config = SimConfig.from_yaml(file) if file else SimConfig()
-    return config.with_profile(profile)
+    return config.with_profile(profile) if profile else config
 
 
 def help_text(name: str, table: dict[str, Parameter]) -> str:

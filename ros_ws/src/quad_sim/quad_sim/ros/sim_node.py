@@ -31,7 +31,7 @@ keys, docs/model.md §13.7), with the config's latency.
   clock starts at a whole second at least one second after the previous one ended, so a
   stamp that does not follow the previous one by one step marks a new episode; and on a multiple
   of the decision interval, so the LIDAR and policy nodes tell the decisions' steps from the
-  stamp alone (:class:`~quad_sim.core.decisions.DecisionClock`).
+  stamp alone (:class:`~quad_sim.core.clock.DecisionClock`).
   With ``busy_poll`` > 0 (the twin sets it) the node polls for the command that long after
   each step instead of sleeping (:func:`runtime.spin`).
 - ``realtime``: a 100 Hz wall-clock timer steps with the latest command, from the first
@@ -287,6 +287,8 @@ class SimNode(Node):
         if forces is None:
             self.sim.integrate(self.sim.forces(self.held))
         else:
+            if self.held is not None:  # a failsafe step: the latency still records the action
+                self.sim.give(self.held)
             self.sim.integrate(forces[None, :])
         self.tick += 1
         self.sends = 0

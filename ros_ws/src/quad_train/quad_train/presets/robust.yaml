@@ -6,7 +6,7 @@
 # measured against); what differs:
 # - the world: `disturbances: realistic`;
 # - the autopilot's velocity loop has an integral (velocity_integral 1 1/s^2): a P loop left
-#   the vehicle 15 % slow against the rotor drag, and a heavier airframe sagging;
+#   the vehicle a fifth slow against the drag (3.9 m/s for 5), and a heavier one sagging;
 # - the same stages, shorter, to fit 3 h on 2 cores with the costlier world (17 M decisions
 #   of 0.1 s): the learning rate at 1e-4 from 7.5 M, +3 per metre of path from 10 M, the
 #   offsets on a 20 m line of sight from 11.5 M, +5 per metre from 13 M, course offsets up to
