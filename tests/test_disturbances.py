@@ -209,8 +209,8 @@ def test_the_ideal_profile_is_the_default_world_and_each_part_changes_it():
         config = SimConfig(action='velocity_command', disturbances=dist)
         sim = BatchSimulator(1, config)
         sim.reset([0], [layout])
-        for _ in range(200):
-            sim.step_actions(np.array([[0.5, 0.2, 0.1, 0.0]]))
+        for k in range(200):  # an action that changes, so that a delay shows
+            sim.step_actions(np.array([[0.5 * np.sin(0.05 * k), 0.2, 0.1, 0.0]]))
         return sim.x.copy()
 
     ideal = flown(Disturbances())
