@@ -271,8 +271,8 @@ def load_profile(name: str | Path) -> Disturbances:
 
 
 class Body(NamedTuple):
-    """The vehicles' physical values as the integrator takes them: (N,) arrays per row
-    where the airframe is randomised, the nominal floats otherwise."""
+    """The vehicles' physical values as the integrator takes them, (N,) arrays: mass (kg),
+    arm length (m), λ (m) and the principal inertias (kg m²)."""
 
     mass: np.ndarray
     arm_length: np.ndarray
@@ -301,6 +301,17 @@ class WorldState:
         n: N.
         config: the disturbances.
         params: the nominal vehicle.
+
+    Attributes:
+        keys (ndarray (N,) uint64): the episodes' keys (:func:`~quad_sim.core.noise.episode_key`).
+        mean_wind (ndarray (N, 3)): the steady wind, NED, m/s.
+        sigma (ndarray (N, 3)), decay (ndarray (N, 3)): the turbulence's σ (u, v, w), m/s, and
+            its filters' per-step decay exp(-V dt / L).
+        filters (ndarray (N, 5)): the filters' states (u; v's two stages; w's two stages).
+        body (Body): the randomised airframe; thrust_scale (ndarray (N, 4)): each rotor's.
+        rotors (ndarray (N, 4)): the forces the rotors give, N.
+        bias (ndarray (N, 12)): the estimate's biases (position m, velocity m/s, attitude rad,
+            rates rad/s).
     """
 
     def __init__(self, n: int, config: Disturbances, params: QuadParams) -> None:
