@@ -230,7 +230,9 @@ class BatchSimulator:
             if cfg.disturbances.lidar.active:
                 seen_ranges = noisy_ranges(seen_ranges, self.world.keys[index], steps[scanning],
                                            cfg.disturbances.lidar, cfg.lidar.max_range)
-            self.closeness[index] = lidar_grid(seen_ranges, cfg.lidar.max_range)
+                self.closeness[index] = lidar_grid(seen_ranges, cfg.lidar.max_range)
+            else:  # the scan is the true one, whose grid is already computed
+                self.closeness[index, 0] = self._true_closeness[index]
             if cfg.prevents_collisions:  # the only reader of the returns
                 self.returns[index], self.hit[index] = scan_returns(seen_ranges,
                                                                     est[scanning], cfg.lidar)
