@@ -3,11 +3,12 @@
 and in the realistic one (every disturbance on: wind through drag, a randomised airframe,
 rotor lag, the state estimate, LIDAR noise, latency), measured in one run.
 
-For ``3d-obstacles`` every vehicle is put 6 m in front of the surface of its first sphere, so
-every step casts all 225 rays against it. Vehicles hover (hover-force actions), so nothing
-ends an episode during the timing. Prints a markdown table: mode, scenario, N, steps, wall
-seconds (best of 3 runs) and env-steps/s per world, their ratio, and the peak memory the
-stepping allocated (tracemalloc, in a separate pass, realistic), then the process's peak RSS.
+For ``3d-obstacles`` every vehicle is put 6 m in front of the surface of its first sphere
+(again every 100 steps, untimed), so every step casts all 225 rays against it. Vehicles
+hover (hover-force actions), so nothing ends an episode during the timing. Prints a
+markdown table: mode, scenario, N, steps, env-steps/s per world (best of 3 runs), their
+ratio, the vehicles with an obstacle in range at the end, and the peak memory the stepping
+allocated (tracemalloc, in a separate pass, realistic), then the process's peak RSS.
 
     python scripts/bench_env.py [--quick]
 """
@@ -35,6 +36,7 @@ SEED = 0
 # on the placed vehicles.
 ENDLESS = SimConfig(reward=RewardConfig(min_total=None, max_steps=2**62))
 WORLDS = {'ideal': ENDLESS, 'realistic': ENDLESS.with_profile('realistic')}
+PLACED_STEPS = 100  # 1 s: a 5 m/s wind moves a vehicle 5 of its 6 m to the sphere
 
 
 def place_near_obstacles(sim) -> None:
@@ -50,7 +52,6 @@ def place_near_obstacles(sim) -> None:
 def single_env(scenario: str, config: SimConfig):
     env = QuadPathColavEnv(scenario, config)
     env.reset(seed=SEED)
-    place_near_obstacles(env.sim)
     action = np.full(4, HOVER, dtype=np.float32)
 
     def run(k):
@@ -63,7 +64,6 @@ def single_env(scenario: str, config: SimConfig):
 def batched_env(scenario: str, n: int, config: SimConfig):
     env = make_vec_env(n, scenario, seed=SEED, config=config)
     env.reset()
-    place_near_obstacles(env.sim)
     actions = np.full((n, 4), HOVER, dtype=np.float32)
 
     def run(k):
@@ -74,16 +74,23 @@ def batched_env(scenario: str, n: int, config: SimConfig):
 
 
 def measure(make, steps: int, repeats: int = 3) -> tuple[float, float, float]:
-    """Best wall time of ``repeats`` runs (a shared VM is noisy), coverage and peak memory."""
+    """Best wall time of ``repeats`` runs (a shared VM is noisy), coverage and peak memory.
+    The vehicles are put back in front of their spheres every ``PLACED_STEPS`` (untimed):
+    hovering in the realistic world's wind, they would drift out of range."""
     run, n, sim = make()
     run(5)  # warm-up
     wall = np.inf
     for _ in range(repeats):
-        start = time.perf_counter()
-        run(steps)
-        wall = min(wall, time.perf_counter() - start)
+        total = 0.0
+        for done in range(0, steps, PLACED_STEPS):
+            place_near_obstacles(sim)
+            start = time.perf_counter()
+            run(min(PLACED_STEPS, steps - done))
+            total += time.perf_counter() - start
+        wall = min(wall, total)
     in_range = float((sim.ranges < sim.config.lidar.max_range).any(axis=(1, 2)).mean())
-    run, _, _ = make()
+    run, _, sim = make()
+    place_near_obstacles(sim)
     tracemalloc.start()
     run(3)
     peak = tracemalloc.get_traced_memory()[1]

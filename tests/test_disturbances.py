@@ -164,6 +164,24 @@ def test_lidar_noise_has_its_mean_sigma_and_rates():
     assert np.array_equal(again[0], seen[3])
 
 
+@pytest.mark.parametrize('config, expect', [
+    (LidarNoise(dropout=1.0), 'all dropped'),
+    (LidarNoise(spurious=1.0), 'all short'),
+    # A gap longer than int64 holds: none dropped (it once wrote far outside the scan).
+    (LidarNoise(dropout=1e-300), 'none'),
+    (LidarNoise(dropout=5e-324), 'none'),
+])
+def test_lidar_noise_at_the_ends_of_its_probabilities(config, expect):
+    true = np.full((50, 15, 15), 10.0)
+    seen = noisy_ranges(true, keys(50), np.zeros(50, dtype=np.int64), config, 25.0)
+    if expect == 'all dropped':
+        assert np.all(seen == 25.0)
+    elif expect == 'all short':
+        assert np.all(seen < 10.0) and np.all(seen >= 0.0)
+    else:
+        assert np.all(seen == 10.0)
+
+
 def test_the_estimates_errors_have_their_sigmas_and_the_bias_drifts():
     est = Estimate(position=0.05, velocity=0.1, attitude=1.0, rate=0.02, position_bias=0.1,
                    bias_time=60.0)

@@ -158,8 +158,7 @@ class Estimate:
     """Correlation time of the biases, s."""
 
     def __post_init__(self) -> None:
-        for name in ('position', 'velocity', 'attitude', 'rate', 'position_bias',
-                     'velocity_bias', 'attitude_bias', 'rate_bias'):
+        for name in _ESTIMATE_SIGMAS:
             _at_least(f'estimate.{name}', getattr(self, name))
         if not self.bias_time > 0:
             raise ValueError(f'estimate.bias_time must be > 0, got {self.bias_time}')
@@ -175,8 +174,11 @@ class Estimate:
 
     @property
     def active(self) -> bool:
-        white, bias = self.sigmas
-        return bool(white.any() or bias.any())
+        return any(getattr(self, name) > 0 for name in _ESTIMATE_SIGMAS)
+
+
+_ESTIMATE_SIGMAS = ('position', 'velocity', 'attitude', 'rate', 'position_bias',
+                    'velocity_bias', 'attitude_bias', 'rate_bias')
 
 
 @dataclass(frozen=True)
@@ -418,13 +420,15 @@ def _wind_rows(keys, steps, decay, sigma, mean_wind, filters, out):
     variance. Longitudinal along the steady wind, lateral across it, vertical down."""
     root3 = math.sqrt(3.0)
     half2 = 1.0 / math.sqrt(2.0)
+    gust, white = np.empty(3), np.empty(3)
     for n in range(keys.shape[0]):
         f = filters[n]
-        gust = np.empty(3)
         draws = noise._prefix(keys[n], steps[n], noise.TURBULENCE)
+        white[0], white[1] = noise._draw_normals(draws, 0)
+        white[2] = noise._draw_normals(draws, 1)[0]
         for axis in range(3):
             a = decay[n, axis]
-            xi = noise._draw_normal(draws, axis)
+            xi = white[axis]
             if axis == 0:
                 f[0] = a * f[0] + math.sqrt(1.0 - a * a) * xi
                 gust[0] = sigma[n, 0] * f[0]
@@ -449,9 +453,13 @@ def _estimate_rows(keys, steps, x, bias, decay, drift, white, out):
     for n in range(keys.shape[0]):
         walk = noise._prefix(keys[n], steps[n], noise.ESTIMATE_BIAS)
         jitter = noise._prefix(keys[n], steps[n], noise.ESTIMATE_NOISE)
-        for i in range(12):
-            bias[n, i] = decay * bias[n, i] + drift[i] * noise._draw_normal(walk, i)
-            error[i] = bias[n, i] + white[i] * noise._draw_normal(jitter, i)
+        for i in range(0, 12, 2):
+            w0, w1 = noise._draw_normals(walk, i >> 1)
+            j0, j1 = noise._draw_normals(jitter, i >> 1)
+            bias[n, i] = decay * bias[n, i] + drift[i] * w0
+            bias[n, i + 1] = decay * bias[n, i + 1] + drift[i + 1] * w1
+            error[i] = bias[n, i] + white[i] * j0
+            error[i + 1] = bias[n, i + 1] + white[i + 1] * j1
         for i in range(13):
             out[n, i] = x[n, i]
         for i in range(3):
@@ -486,20 +494,40 @@ def noisy_ranges(ranges: np.ndarray, keys: np.ndarray, steps: np.ndarray,
 
 @numba.njit(cache=True)
 def _noisy_rows(true, keys, steps, sigma, dropout, spurious, max_range, out):
-    """One uniform per ray picks what it reads (dropped with p_d, else spurious with p_s, else
-    its return), so a ray costs one draw, and a return one normal more."""
+    """Returns first: each ray below the maximum range plus its normal. Then the rays that
+    read something else (dropped with p_d, else spurious with p_s: p = p_d + p_s (1 - p_d)
+    each, independently) by skipping from one to the next with geometric gaps of parameter p:
+    a few draws a scan instead of one per ray. Draws 3j, 3j + 1 and 3j + 2 of the fate stream
+    are the gap before the j-th such ray, which of the two it is and a spurious fraction."""
     count = true.shape[1]
-    spurious_below = dropout + spurious * (1.0 - dropout)
+    p = dropout + spurious * (1.0 - dropout)
+    log_q = math.log1p(-p) if p < 1.0 else -math.inf
     for n in range(true.shape[0]):
         jitter = noise._prefix(keys[n], steps[n], noise.LIDAR_RANGE)
+        for i in range(0, count, 2):  # a pair of rays shares a hash (noise._draw_normals)
+            pair = i + 1 < count
+            first, second = true[n, i], true[n, i + 1] if pair else max_range
+            if sigma > 0.0 and (first < max_range or second < max_range):
+                z0, z1 = noise._draw_normals(jitter, i >> 1)
+                if first < max_range:
+                    first = min(max(first + sigma * z0, 0.0), max_range)
+                if second < max_range:
+                    second = min(max(second + sigma * z1, 0.0), max_range)
+            out[n, i] = first
+            if pair:
+                out[n, i + 1] = second
+        if p <= 0.0:
+            continue
         fate = noise._prefix(keys[n], steps[n], noise.LIDAR_FATE)
-        for i in range(count):
-            r = true[n, i]
-            u = noise._draw_uniform(fate, i) if spurious_below > 0.0 else 1.0
-            if u < dropout:
-                r = max_range
-            elif u < spurious_below:
-                r *= noise._draw_uniform(fate, count + i)
-            elif sigma > 0.0 and r < max_range:
-                r = min(max(r + sigma * noise._draw_normal(jitter, i), 0.0), max_range)
-            out[n, i] = r
+        i, j = -1, 0
+        while True:
+            # The gap as a float until it is known to be short (an int64 would overflow).
+            gap = math.log(noise._draw_uniform(fate, 3 * j)) / log_q
+            if i + 1 + gap >= count:
+                break
+            i += 1 + int(gap)
+            if noise._draw_uniform(fate, 3 * j + 1) * p < dropout:
+                out[n, i] = max_range
+            else:
+                out[n, i] = true[n, i] * noise._draw_uniform(fate, 3 * j + 2)
+            j += 1

@@ -162,6 +162,16 @@ def _cast(positions, yaw, pitch, centers, radii, directions, max_range, out):
 
 
 def closeness(ranges: np.ndarray, max_range: float) -> np.ndarray:
-    """Closeness ``clip(1 - d / d_max, 0, 1)`` of ranges (any shape); 1 is touching."""
-    # np.minimum/maximum: several times cheaper than np.clip.
-    return np.minimum(np.maximum(1.0 - np.asarray(ranges) / max_range, 0.0), 1.0)
+    """Closeness ``clip(1 - d / d_max, 0, 1)`` float32 of ranges (any shape); 1 is touching."""
+    ranges = np.ascontiguousarray(ranges)
+    out = np.empty(ranges.shape, dtype=np.float32)
+    _closeness(ranges.reshape(-1), max_range, out.reshape(-1))
+    return out
+
+
+# Compiled: NumPy's four passes and a cast over N x 225 ranges cost a step at N = 1024 more
+# than the ray cast (scripts/bench_env.py); the arithmetic is NumPy's, in float64.
+@numba.njit(cache=True)
+def _closeness(ranges, max_range, out):
+    for i in range(ranges.shape[0]):
+        out[i] = min(max(1.0 - ranges[i] / max_range, 0.0), 1.0)

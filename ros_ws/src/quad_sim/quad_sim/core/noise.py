@@ -11,6 +11,7 @@ stay what they were without disturbances.
 from __future__ import annotations
 
 import hashlib
+import math
 
 import numba
 import numpy as np
@@ -60,12 +61,15 @@ def _draw_uniform(prefix, index):
 
 
 @numba.njit(cache=True)
-def _draw_normal(prefix, index):
-    """The standard normal draw of ``index`` (Box-Muller on the uniforms 2 index and
-    2 index + 1)."""
-    u1 = _draw_uniform(prefix, 2 * index)
-    u2 = _draw_uniform(prefix, 2 * index + 1)
-    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+def _draw_normals(prefix, pair):
+    """The standard normal draws ``2 pair`` and ``2 pair + 1``: Box-Muller's two on the
+    32-bit halves of one hash (the tail ends at sqrt(2 ln 2^32) = 6.7 sigma)."""
+    z = _mix(prefix ^ (np.uint64(pair) * _INDEX))
+    u1 = ((z >> np.uint64(32)) + 0.5) * (1.0 / 4294967296.0)
+    u2 = ((z & np.uint64(0xFFFFFFFF)) + 0.5) * (1.0 / 4294967296.0)
+    radius = math.sqrt(-2.0 * math.log(u1))
+    angle = 2.0 * math.pi * u2
+    return radius * math.cos(angle), radius * math.sin(angle)
 
 
 @numba.njit(cache=True)
@@ -85,6 +89,9 @@ def normals(keys, steps, stream, count):
     out = np.empty((keys.shape[0], count))
     for n in range(keys.shape[0]):
         prefix = _prefix(keys[n], steps[n], stream)
-        for i in range(count):
-            out[n, i] = _draw_normal(prefix, i)
+        for i in range(0, count, 2):
+            first, second = _draw_normals(prefix, i >> 1)
+            out[n, i] = first
+            if i + 1 < count:
+                out[n, i + 1] = second
     return out

@@ -88,7 +88,7 @@ def observe_navigation(
 
 def lidar_grid(ranges: np.ndarray, max_range: float) -> np.ndarray:
     """The ``lidar`` observation (N, 1, H, W) float32 of ranges (N, H, W)."""
-    return closeness(ranges, max_range).astype(np.float32)[:, None]
+    return closeness(ranges, max_range)[:, None]
 
 
 def observe(
