@@ -16,7 +16,10 @@ in one run; by default ``<run config name>.yaml`` where that file exists. ``--ab
 the card's generated first paragraph and ``--limit`` (repeatable) adds a line to its limits.
 ``--set FIELD=VALUE`` (SimConfig fields, YAML values) ships a policy to fly with a setting its
 training did not have, e.g. ``--set course_blend_speed=2.0``: the shipped ``config.yaml`` and
-``sim.yaml`` carry it, and the card says so.
+``sim.yaml`` carry it, and the card says so. ``--profiles`` names the worlds of the evaluation
+(default ``ideal realistic``; the first writes ``evaluation/``, each other one
+``evaluation/<profile>/``); ``--robustness`` adds the wind and LIDAR-noise curves of the policy
+and the baseline (``quad_train robustness``, ``evaluation/robustness/``).
 """
 
 from __future__ import annotations
@@ -46,6 +49,9 @@ from quad_train.config import TrainConfig  # noqa: E402
 from quad_train.evaluate import evaluate  # noqa: E402
 from quad_train.evaluate import results_table  # noqa: E402
 from quad_train.evaluate import write_report  # noqa: E402
+from quad_train.robustness import robustness  # noqa: E402
+from quad_train.robustness import table as robustness_table  # noqa: E402
+from quad_train.robustness import write as write_robustness  # noqa: E402
 
 # The preset files, relative to the repository root (where this script runs: it writes
 # policies/<name>), as the card names them.
@@ -123,8 +129,9 @@ def plot_curve(runs: list[Path], file: Path, shipped: int, unit: str) -> None:
 
 def front_matter(name: str, metrics: dict[str, dict]) -> str:
     """The Hugging Face card's YAML header: the library, tags and a model-index with one result
-    per evaluated scenario (``metrics`` as ``evaluation/results.json`` has them, the APE to the
-    centimetre as in the table), in flow style to keep the card short."""
+    per evaluated scenario and world (``metrics`` by the dataset's name, as
+    ``evaluation/results.json`` has them, the APE to the centimetre as in the table), in flow
+    style to keep the card short."""
 
     def metric(m: dict, key: str, label: str, digits: int) -> str:
         value = float(m[key])
@@ -133,10 +140,10 @@ def front_matter(name: str, metrics: dict[str, dict]) -> str:
 
     lines = ['---', 'library_name: stable-baselines3', f'tags: [{", ".join(TAGS)}]',
              'model-index:', f'- name: ppo-quadcopter-{name}', '  results:']
-    for scenario, m in metrics.items():
+    for dataset, m in metrics.items():
         shown = [metric(m, *spec) for spec in CARD_METRICS]
         lines += ['  - task: {type: reinforcement-learning, name: reinforcement-learning}',
-                  f'    dataset: {{name: {scenario}, type: {scenario}}}',
+                  f'    dataset: {{name: {dataset}, type: {dataset.split()[0]}}}',
                   f'    metrics: [{", ".join(shown[:2])},',
                   f'      {", ".join(shown[2:])}]']
     return '\n'.join(lines + ['---'])
@@ -173,6 +180,11 @@ def main() -> None:
                         help='a line for the limits section of the card (repeatable)')
     parser.add_argument('--set', nargs='+', default=[], metavar='FIELD=VALUE',
                         help='SimConfig fields to fly with that the training did not have')
+    parser.add_argument('--profiles', nargs='+', default=['ideal', 'realistic'],
+                        help='the worlds to evaluate in (default: ideal realistic)')
+    parser.add_argument('--robustness', action='store_true',
+                        help='add the robustness curves (policy and baseline, 3d-obstacles, '
+                             '--episodes-unseen per level)')
     args = parser.parse_args()
     if args.preset is not None and not (PRESETS / args.preset).is_file():
         parser.error(f'--preset: no file {PRESETS / args.preset}')
@@ -199,13 +211,39 @@ def main() -> None:
     config = from_mapping(SimConfig, merged(to_mapping(flight), changes), '--set')
     (out / 'sim.yaml').write_text(yaml.safe_dump(to_mapping(config), sort_keys=False))
     start = time.perf_counter()
-    results = evaluate(controller, list(TRAINING), args.episodes_train, args.seed, config,
-                       progress=True)
-    results |= evaluate(controller, list(UNSEEN), args.episodes_unseen, args.seed, config,
-                        progress=True)
+    per_world, metrics = {}, {}
+    for k, profile in enumerate(args.profiles):
+        world = config.with_profile(profile)
+        print(f'evaluating in the {profile} world', flush=True)
+        results = evaluate(controller, list(TRAINING), args.episodes_train, args.seed, world,
+                           progress=True)
+        results |= evaluate(controller, list(UNSEEN), args.episodes_unseen, args.seed, world,
+                            progress=True)
+        folder = out / 'evaluation' / ('' if k == 0 else profile)
+        write_report(results, folder, args.name, world)
+        per_world[profile] = results
+        metrics |= {(n if k == 0 else f'{n} ({profile})'): r.metrics
+                    for n, r in results.items()}
     eval_s = time.perf_counter() - start
-    write_report(results, out / 'evaluation', args.name, config)
-    (out / 'evaluation' / 'results.md').write_text(results_table(results, args.name) + '\n')
+    curves = ''
+    if args.robustness:
+        print('robustness curves', flush=True)
+        points = robustness(['baseline', str(out)], '3d-obstacles', args.episodes_unseen,
+                            args.seed)
+        write_robustness(points, out / 'evaluation' / 'robustness',
+                         f'3d-obstacles, {args.episodes_unseen} episodes per level, realistic '
+                         f'world (seed {args.seed})')
+        curves = f"""
+### Robustness (`evaluation/robustness/`)
+
+3d-obstacles, {args.episodes_unseen} episodes per level, seed {args.seed}: the realistic world
+with its mean wind fixed at each speed (turbulence following it), or its LIDAR σ set; 95 %
+Wilson intervals on the rates. `quad_train robustness --controller baseline {out}` again.
+
+![robustness](evaluation/robustness/robustness.png)
+
+{robustness_table(points)}
+"""
     metadata = [json.loads((r / 'metadata.json').read_text()) for r in runs]
     steps = controller.model.num_timesteps  # env steps: decisions of decision_interval steps
     interval = config.decision_interval
@@ -216,7 +254,6 @@ def main() -> None:
     plot_curve(runs, out / 'training_curve.png', steps,
                'environment steps' if interval == 1 else f'decisions ({interval} steps each)')
     machine = metadata[-1]['machine']
-    metrics = {n: r.metrics for n, r in results.items()}
     fly = 'default' if args.name == 'default' else f'policies/{args.name}'
     unit = 'steps' if interval == 1 else 'decisions'
     flown = ', '.join(f'`{k}: {v}`' for k, v in changes.items())
@@ -250,8 +287,11 @@ def main() -> None:
                       + (f', after earlier runs no longer on disk ({args.prior_hours:.2f} h)'
                          if args.prior_hours else '') + '.')
     else:
+        resumed = metadata[0].get('resumed_from')
         provenance = (f'One run of {source} (`{runs[0]}`), shipped at {steps:,} {unit}'
-                      + (f' of its {total:,}' if steps < total else '') + '.')
+                      + (f' of its {total:,}' if steps < total else '')
+                      + (f', resumed once, from its checkpoint `{Path(resumed).name}`'
+                         if resumed else '') + '.')
     if args.history:
         provenance += f' {args.history}'
     if changes:
@@ -273,14 +313,13 @@ def main() -> None:
                for n, m in metrics.items() if m['failure_rate'] >= 0.1]
     limits = ([f'- It fails at least a tenth of the episodes of: {", ".join(failing)}.']
               if failing else [])
-    if config.prevents_collisions:
-        limits.append("- Its autopilot's collision prevention reads the simulator's list of "
-                      'spheres, which a real vehicle does not have.')
     if steps < total:
         limits.append(f"- Trained {steps:,} of its preset's {total:,} {unit}.")
     limits += [f'- {line}' for line in args.limit]
     limits.append(f'- Flown in simulation only (the `{config.model}` model).')
     limits_text = '\n'.join(limits)
+    tables = ''.join(f'\n### The {profile} world\n\n{results_table(results, args.name)}\n'
+                     for profile, results in per_world.items())
     card = f"""{front_matter(args.name, metrics)}
 
 # PPO quadcopter policy `{args.name}`
@@ -311,11 +350,10 @@ cores ({machine['processor']}), torch {machine['torch']}, no GPU.
 ## Evaluation
 
 {args.episodes_train} episodes per training scenario, {args.episodes_unseen} per unseen one,
-seed {args.seed} ({eval_s:.0f} s); "paper" is the thesis's PPO agent. Figures:
-`evaluation/ape.png`, `evaluation/trajectories_<scenario>.png`.
-
-{results_table(results, args.name)}
-
+seed {args.seed}, in each world ({eval_s:.0f} s in all); "paper" is the thesis's PPO agent
+(measured in the ideal world). Collision prevention works from the LIDAR's returns. Figures:
+`evaluation/[<profile>/]ape.png`, `evaluation/[<profile>/]trajectories_<scenario>.png`.
+{tables}{curves}
 ## Limits
 
 {limits_text}
