@@ -7,8 +7,9 @@ Prints a markdown table of:
   the baseline and by the shipped policy (with its config), with the twin's defaults and
   without busy polling (``--busy-poll 0``), and the shipped policy sending rotor forces every
   step instead of its action every decision (``--command rotor_forces``; not where it flies
-  with collision prevention, which only the sim node can run): steps/s and
-  real-time factor (timed by the sim, from its first step to the last);
+  with collision prevention, which only the sim node can run), and each with the live
+  Foxglove view streaming to a client subscribed to every channel (``--foxglove``): steps/s
+  and real-time factor (timed by the sim, from its first step to the last);
 - realtime: ``--realtime-seconds`` at 100 Hz, the period's median and p99 deviation from
   10 ms (as the odometry arrives) and the count of steps flown on the failsafe;
 - inference latency of the baseline and of a PPO policy with the thesis network (median, p99
@@ -26,6 +27,7 @@ import argparse
 import dataclasses
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -103,13 +105,22 @@ def round_trip(node: Node, count: int) -> np.ndarray:
 def lockstep(node: Node, ends: list[dict], *twin_args: str) -> tuple[int, float]:
     """Steps and steps/s of one twin episode on ``3d`` (``ends``: filled by a subscriber to
     ``episode/end``), from the sim's own clock of it in the episode's end message: a per-step
-    subscriber here would slow the loop it measures."""
+    subscriber here would slow the loop it measures. With ``--foxglove PORT`` a client in
+    another process subscribes to every channel of the live view and reads until it closes;
+    the twin waits for it (``--observers``: it subscribes to odom once it has subscribed)."""
     ends.clear()
+    viewer = None
+    if '--foxglove' in twin_args:
+        port = twin_args[twin_args.index('--foxglove') + 1]
+        viewer = start(__file__, '--view-client', port)
+        twin_args = (*twin_args, '--observers', '1')
     twin = start('-m', 'quad_sim.ros.twin', '--scenario', '3d', '--seed', '0', *twin_args)
     try:
         spin_until(node, lambda: twin.poll() is not None and ends, 600)
     finally:
         stop(twin)
+        if viewer is not None:
+            stop(viewer)
     steps = int(ends[-1]['step'])
     return steps, steps / float(ends[-1]['wall_time_s'])
 
@@ -128,6 +139,8 @@ def lockstep_loops() -> list[tuple[str, list[str]]]:
     variants = [('', []), (', --busy-poll 0', ['--busy-poll', '0'])]
     out = [(f'{name}{label}', args + extra) for label, extra in variants
            for name, args in loops]
+    out += [(f'{name}, live view with a client', args + ['--foxglove', str(free_port())])
+            for name, args in loops]
     if len(loops) > 1:
         if not SimConfig.from_yaml(shipped / 'sim.yaml').prevents_collisions:
             out.append(('shipped policy, --command rotor_forces',
@@ -244,14 +257,60 @@ def callback_costs(steps: int = 2000) -> dict[str, float]:
     return {name: 1e3 * float(np.median(t[100:])) for name, t in times.items()}
 
 
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def view_client_main(port: int) -> None:
+    """A client of the live view: subscribes to every channel, reads until the server goes;
+    once subscribed, it subscribes to odom, which the twin waits for (``--observers``)."""
+    import asyncio
+    import json
+
+    import websockets
+
+    rclpy.init()
+    node = Node('bench_view_client')
+
+    async def run() -> None:
+        while True:
+            try:
+                ws = await websockets.connect(f'ws://127.0.0.1:{port}',
+                                              subprotocols=['foxglove.sdk.v1'])
+                break
+            except OSError:
+                await asyncio.sleep(0.2)
+        watching = None
+        async for frame in ws:
+            if isinstance(frame, str) and json.loads(frame)['op'] == 'advertise':
+                channels = json.loads(frame)['channels']
+                await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+                    {'id': c['id'], 'channelId': c['id']} for c in channels]}))
+                # Never read (nothing spins this node): it only tells the twin to start.
+                watching = watching or node.create_subscription(
+                    conv.Odometry, topics.ODOM, lambda m: None, topics.STREAM)
+
+    try:
+        asyncio.run(run())
+    except Exception:  # noqa: BLE001 (the server went: the twin stopped)
+        pass
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--realtime-seconds', type=float, default=60.0)
     parser.add_argument('--quick', action='store_true', help='10 s realtime, 200 round trips')
     parser.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
+    parser.add_argument('--view-client', type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.echo:
         return echo_main()
+    if args.view_client:
+        return view_client_main(args.view_client)
     seconds = 10.0 if args.quick else args.realtime_seconds
     rclpy.init()
     node = Node('bench_twin')

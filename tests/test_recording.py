@@ -1,5 +1,6 @@
 """Recording to MCAP, reading back with rosbags and the mcap reader, replay, report."""
 
+import asyncio
 import itertools
 import os
 import subprocess
@@ -9,6 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from foxglove_client import collect
+from foxglove_client import connect
+from foxglove_client import free_port
 from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores
@@ -17,12 +21,13 @@ from rosbags.typesys import get_typestore
 from quad_sim.ros import bag
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import topics
+from quad_sim.ros.foxglove_view import TOPICS
 from ros_harness import Processes
 from ros_harness import Watcher
 from ros_harness import new_domain
 
 EXECUTABLES = ('sim_node', 'path_node', 'lidar_node', 'policy_node', 'recorder_node',
-               'replay', 'report', 'reindex', 'twin')
+               'viewer_node', 'replay', 'report', 'reindex', 'twin')
 
 
 @pytest.fixture(scope='module')
@@ -127,6 +132,31 @@ def test_replay_republishes_what_was_recorded(recorded):
     finally:
         procs.stop_all()
         watcher.close()
+
+
+def test_replay_plays_a_bag_into_the_live_view(recorded):
+    procs = Processes(new_domain())
+    port = free_port()
+    try:
+        replay = procs.start([sys.executable, '-m', 'quad_sim.ros.replay', str(recorded),
+                              '--loop', '--foxglove', str(port)])
+
+        async def watch():
+            ws = await connect(port, 60)
+            try:
+                return await collect(ws, lambda m: all(m.get(t) for t in TOPICS), 90)
+            finally:
+                await ws.close()
+
+        messages = asyncio.run(watch())
+        assert replay.poll() is None  # still looping
+    finally:
+        procs.stop_all()
+    assert all(messages.get(t) for t in TOPICS), {t: len(m) for t, m in messages.items()}
+    spheres = bag.read(recorded, {'/obstacles'}).records[-1].message()
+    entities = {e.id: e for _, update in messages['/scene'] for e in update.entities}
+    assert len(entities['obstacles'].spheres) == len(
+        [m for m in spheres.markers if m.action == m.ADD])
 
 
 def _every_reader_count(folder: Path) -> dict[str, int]:

@@ -437,12 +437,14 @@ def test_params_template_names_only_parameters_the_nodes_declare(tmp_path):
     from quad_sim.ros.policy_node import PolicyNode
     from quad_sim.ros.recorder_node import RecorderNode
     from quad_sim.ros.sim_node import SimNode
+    from quad_sim.ros.viewer_node import ViewerNode
 
     template = yaml.safe_load(
         (Path(__file__).parents[1] / 'ros_ws/src/quad_sim/config/twin.yaml').read_text())
-    with nodes_in_process('-p', f'recorder_node:output:={tmp_path / "bag"}'):
+    with nodes_in_process('-p', f'recorder_node:output:={tmp_path / "bag"}',
+                          '-p', 'viewer_node:port:=0'):
         nodes = {n.get_name(): n for n in (SimNode(), LidarNode(), PolicyNode(), PathNode(),
-                                           RecorderNode())}
+                                           RecorderNode(), ViewerNode())}
         assert set(template) == set(nodes)
         for name, section in template.items():
             declared = set(nodes[name]._parameters)

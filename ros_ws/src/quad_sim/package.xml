@@ -20,8 +20,8 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
-  <!-- mcap (recording) and numba (the core's compiled loops) come from PyPI
-       (requirements.txt, docker/Dockerfile): rosdep's python3-numba key has no Ubuntu noble
+  <!-- mcap (recording), foxglove-sdk (the live view) and numba (the core's compiled loops)
+       come from PyPI (requirements.txt, docker/Dockerfile): rosdep's python3-numba key has no Ubuntu noble
        (Jazzy) entry, so declaring it would break `rosdep install`. -->
   <!-- Trained policies fly through quad_policy (torch and SB3 load only then). -->
   <exec_depend>quad_policy</exec_depend>

@@ -6,7 +6,8 @@ from setuptools import find_packages
 from setuptools import setup
 
 package_name = 'quad_sim'
-NODES = ['sim_node', 'path_node', 'lidar_node', 'policy_node', 'recorder_node', 'replay',
+NODES = ['sim_node', 'path_node', 'lidar_node', 'policy_node', 'recorder_node', 'viewer_node',
+         'replay',
          'report', 'reindex', 'twin']
 
 setup(
@@ -23,7 +24,8 @@ setup(
         # executables there come as data files (links to bin/_entry, copied as files).
         ('lib/' + package_name, ['bin/' + n for n in NODES]),
     ],
-    install_requires=['setuptools', 'numpy', 'numba', 'pyyaml', 'matplotlib', 'mcap'],
+    install_requires=['setuptools', 'numpy', 'numba', 'pyyaml', 'matplotlib', 'mcap',
+                      'foxglove-sdk'],
     python_requires='>=3.10',
     zip_safe=True,
     maintainer='quad_sim maintainers',

@@ -53,3 +53,11 @@ policy_node:
     report_every: 1000
     # a trained policy's torch threads
     torch_threads: 1
+viewer_node:
+  ros__parameters:
+    # address the Foxglove WebSocket server binds to
+    host: 127.0.0.1
+    # its port (0: any free one, logged)
+    port: 8765
+    # frames a second of the scene, transforms and scan
+    rate: 30.0

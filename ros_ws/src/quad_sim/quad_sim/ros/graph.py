@@ -51,6 +51,9 @@ class Options:
                 'without sleeping (0: never)'})
     observers: int = field(default=0, metadata={
         'help': 'lockstep: extra odom subscribers to wait for (monitors, tests)'})
+    foxglove: int = field(default=0, metadata={
+        'help': 'serve a live Foxglove view on this port of 127.0.0.1 (0: none; the twin '
+                "command's bare --foxglove: 8765)"})
 
     def __post_init__(self) -> None:
         if self.mode not in topics.MODES:
@@ -59,6 +62,8 @@ class Options:
             raise ValueError(f'command must be one of {topics.COMMANDS}, got {self.command!r}')
         if self.busy_poll < 0 or self.observers < 0 or self.seed < 0:
             raise ValueError('busy_poll, observers and seed must be >= 0')
+        if not 0 <= self.foxglove <= 65535:
+            raise ValueError(f'foxglove must be a port in [0, 65535], got {self.foxglove}')
 
     @classmethod
     def from_strings(cls, values: dict[str, str]) -> Options:
@@ -123,6 +128,8 @@ def nodes(options: Options) -> list[NodeSpec]:
         NodeSpec('policy_node', {'controller': options.controller, 'command': options.command,
                                  **poll, **config}),
     ]
+    if options.foxglove:
+        out.append(NodeSpec('viewer_node', {'port': options.foxglove}))
     return out
 
 
@@ -144,9 +151,10 @@ def _tables() -> dict[str, dict]:
     from quad_sim.ros.policy_node import PolicyNode
     from quad_sim.ros.recorder_node import RecorderNode
     from quad_sim.ros.sim_node import SimNode
+    from quad_sim.ros.viewer_node import ViewerNode
 
     return {n.NAME: n.PARAMETERS for n in (RecorderNode, PathNode, SimNode, LidarNode,
-                                           PolicyNode)}
+                                           PolicyNode, ViewerNode)}
 
 
 def _yaml_scalar(value: Any) -> str:

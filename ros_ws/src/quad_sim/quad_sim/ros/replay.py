@@ -1,11 +1,13 @@
 """replay: republish a bag with its original timing, and /clock.
 
-    replay BAG [--rate 2] [--loop] [--topics /odom /scan] [--start 5.0]
+    replay BAG [--rate 2] [--loop] [--topics /odom /scan] [--start 5.0] [--foxglove [PORT]]
 
 Each topic is published with the QoS it was recorded with (latched topics stay latched),
 the recorded serialised bytes as they are. /clock follows the bag's log time (the bag's own
 /clock records are not republished). With ``--start`` the latest latched messages before the
-start still go out first, so late joiners get the layout.
+start still go out first, so late joiners get the layout. With ``--foxglove`` the bag also
+plays into the live view (:mod:`quad_sim.ros.foxglove_view`, ``ws://127.0.0.1:8765`` by
+default), as the twin shows it.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 from collections.abc import Sequence
 
 import rclpy
@@ -43,9 +46,11 @@ def recorded_qos(channel_metadata: dict[str, str]) -> QoSProfile:
 
 
 class Replayer(Node):
-    def __init__(self, records: list[bag.Record], qos: dict[str, QoSProfile]) -> None:
+    def __init__(self, records: list[bag.Record], qos: dict[str, QoSProfile],
+                 feed: Callable[[str, bytes], None] | None = None) -> None:
         super().__init__('replay')
         self.records = records
+        self.feed = feed
         self.publishers_ = {
             topic: self.create_publisher(bag.message_class(records_type), topic,
                                          qos.get(topic, topics.STREAM))
@@ -63,6 +68,8 @@ class Replayer(Node):
                 latched[r.topic] = r
         for r in latched.values():
             self.publishers_[r.topic].publish(r.data)
+            if self.feed is not None:
+                self.feed(r.topic, r.data)
         self._wait_for(wait)
         wall0 = time.monotonic()
         sent = 0
@@ -75,6 +82,8 @@ class Replayer(Node):
             self.clock.publish(ClockMsg(clock=conv.to_time(r.log_time_ns / 1e9)))
             publisher = self.publishers_[r.topic]
             publisher.publish(r.data)
+            if self.feed is not None:
+                self.feed(r.topic, r.data)
             if sent == 0 and wait:
                 # The subscriber may not have matched us yet even though we see it: once it
                 # has acknowledged the first message, nothing after it can be missed.
@@ -103,9 +112,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--start', type=float, default=0.0, help='skip the first S seconds')
     parser.add_argument('--wait-for-subscribers', type=int, default=0,
                         help='wait until a streamed topic has this many subscribers')
+    parser.add_argument('--foxglove', type=int, nargs='?', const=topics.FOXGLOVE_PORT,
+                        default=0, metavar='PORT',
+                        help='also play into a live Foxglove view on this port of 127.0.0.1 '
+                             f'(bare: {topics.FOXGLOVE_PORT})')
     args, ros_args = parser.parse_known_args(argv)
     if not args.rate > 0:
         parser.error('--rate must be > 0')
+    if not 0 <= args.foxglove <= 65535:
+        parser.error('--foxglove must be a port in [0, 65535]')
     try:
         contents = bag.read(args.bag, set(args.topics) if args.topics else None)
     except (FileNotFoundError, ValueError) as err:
@@ -120,8 +135,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not records:
         print(f'error: no messages to replay in {args.bag}', file=sys.stderr)
         return 2
+    view = None
+    if args.foxglove:
+        from quad_sim.ros.foxglove_view import Feed
+        from quad_sim.ros.foxglove_view import View
+
+        view = View(port=args.foxglove)
+        print(f'replay: Foxglove live view on ws://127.0.0.1:{view.port}', file=sys.stderr)
     rclpy.init(args=ros_args)
-    node = Replayer(records, qos)
+    node = Replayer(records, qos, None if view is None else Feed(view))
     try:
         while True:
             sent = node.play(args.rate, args.start, args.wait_for_subscribers)
@@ -133,6 +155,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+        if view is not None:
+            view.close()
     return 0
 
 

@@ -131,6 +131,7 @@ class SimNode(Node):
         self.tick = 0  # sim time in steps; time = tick * dt
         self.running = False
         self.last_reward = 0.0
+        self.last_terms: dict[str, np.ndarray] = {}
         self.end_reason = ''
         self.command: np.ndarray | None = None  # the latest rotor forces (realtime)
         self.held: np.ndarray | None = None  # the latest action (1, 4); None: forces commands
@@ -209,6 +210,7 @@ class SimNode(Node):
         self.first_step_wall: float | None = None  # monotonic time of the episode's first step
         self.end_reason = ''
         self.last_reward = 0.0
+        self.last_terms: dict[str, np.ndarray] = {}
         self.armed_after = time.monotonic()  # a command after this arms the episode
         self.waiting = 0  # realtime timer ticks spent waiting for it
         self.published.clear()
@@ -266,6 +268,7 @@ class SimNode(Node):
             'end_reason': self.end_reason, 'missed_commands': self.missed,
             'wall_time_s': (0.0 if self.first_step_wall is None
                             else round(time.monotonic() - self.first_step_wall, 6)),
+            **{f'reward_{k}': float(v[0]) for k, v in self.last_terms.items()},
             **(self.latency() if self.end_reason else {}),  # the final state's, re-sent too
         })
         self.status_pub.publish(status)
@@ -297,6 +300,7 @@ class SimNode(Node):
         self.publish_odometry()
         result = self.sim.evaluate()
         self.last_reward = float(result.reward[0])
+        self.last_terms = result.terms
         reason = EndReason(int(result.reason[0]))
         if reason:
             self.running = False

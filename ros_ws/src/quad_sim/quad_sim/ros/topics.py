@@ -45,3 +45,5 @@ DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
 MODES = ('lockstep', 'realtime')
 COMMANDS = ('auto', 'action', 'rotor_forces')
 """What the policy node sends (its ``command`` parameter, the twin's ``--command``)."""
+FOXGLOVE_PORT = 8765
+"""The live view's port (Foxglove's own default)."""

@@ -127,6 +127,9 @@ def parse_args(argv: Sequence[str] | None) -> tuple[graph.Options, argparse.Name
         if name in ('mode', 'command'):
             choices = topics.MODES if name == 'mode' else topics.COMMANDS
             parser.add_argument(flag, choices=choices, default=default, help=description)
+        elif name == 'foxglove':
+            parser.add_argument(flag, type=int, nargs='?', const=topics.FOXGLOVE_PORT,
+                                default=default, metavar='PORT', help=description)
         else:
             parser.add_argument(flag, type=type(default), default=default,
                                 help=f'{description} (default: %(default)r)')

@@ -1,0 +1,119 @@
+"""The live view: a real client of the Foxglove WebSocket protocol against a lockstep twin."""
+
+import asyncio
+import sys
+import threading
+
+import numpy as np
+import pytest
+from foxglove_client import collect
+from foxglove_client import connect
+from foxglove_client import free_port
+
+from quad_sim.core import frames
+from quad_sim.core import lidar
+from quad_sim.core.config import SimConfig
+from quad_sim.ros import conversions as conv
+from quad_sim.ros import topics
+from quad_sim.ros.foxglove_view import TOPICS
+
+
+def _vec(v) -> np.ndarray:
+    return np.array([v.x, v.y, v.z])
+
+
+def _quat(q) -> np.ndarray:
+    return np.array([q.w, q.x, q.y, q.z])
+
+
+def _same_rotation(a: np.ndarray, b: np.ndarray) -> bool:
+    return abs(abs(float(np.dot(a, b))) - 1.0) < 1e-9
+
+
+def test_a_client_sees_the_lockstep_twin_in_foxglove_schemas(procs, watcher):
+    port = free_port()
+    truth, layout = {}, {}
+    watcher.node.create_subscription(
+        conv.Odometry, topics.GROUND_TRUTH,
+        lambda m: truth.__setitem__(conv.stamp_key(m.header.stamp), conv.odometry_to_state(m)),
+        topics.DEEP)
+    watcher.node.create_subscription(
+        conv.MarkerArray, topics.OBSTACLES,
+        lambda m: layout.__setitem__('spheres', conv.markers_to_spheres(m)), topics.LATCHED)
+    # The sim waits for two odom subscribers: the policy node and this test, which subscribes
+    # once the clients have: no step flies unseen.
+    twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', '3d-obstacles',
+                        '--seed', '0', '--foxglove', str(port), '--observers', '1',
+                        '--timeout', '150'])
+    ready, result = threading.Event(), {}
+
+    def enough(messages) -> bool:
+        return all(len(messages.get(t, ())) >= 3 for t in TOPICS)
+
+    async def clients() -> None:
+        rude = await connect(port, 90)
+        await rude.recv()  # the server's info: then gone without a close handshake
+        rude.transport.abort()
+        first, second = await connect(port, 30), await connect(port, 30)
+        # Until the twin stops (and its server with it): the whole episode.
+        result['first'], result['second'] = await asyncio.gather(
+            collect(first, lambda m: False, 150, ready.set), collect(second, enough, 150))
+        await first.close()
+        await second.close()
+
+    thread = threading.Thread(target=lambda: asyncio.run(clients()), daemon=True)
+    thread.start()
+    watcher.spin_until(ready.is_set, 120, 'the clients to subscribe')
+    watcher.node.create_subscription(conv.Odometry, topics.ODOM, lambda m: None, topics.DEEP)
+    watcher.spin_until(lambda: twin.poll() is not None, 170, 'the twin to finish')
+    thread.join(30)
+    output = twin.stdout.read()
+    assert twin.returncode == 0, output
+    assert 'episode 0 ended' in output
+    for name in ('first', 'second'):  # both clients, beside the one that vanished
+        assert enough(result[name]), {t: len(m) for t, m in result[name].items()}
+    messages = result['first']
+
+    # The scene: the episode's spheres where the twin put them, and its path.
+    centers, radii = layout['spheres']
+    entities = {e.id: e for _, update in messages['/scene'] for e in update.entities}
+    shown = sorted((tuple(_vec(s.pose.position)), s.size.x / 2)
+                   for s in entities['obstacles'].spheres)
+    expected = sorted((tuple(frames.ned_to_enu(c)), r) for c, r in zip(centers, radii))
+    assert len(shown) == len(expected) > 0
+    for (p, r), (q, s) in zip(shown, expected):
+        assert np.allclose(p, q, atol=1e-9) and r == pytest.approx(s)
+    assert len(entities['path'].lines[0].points) > 100
+
+    # map -> base_link: the true pose of its stamp.
+    for log_time, msg in messages['/tf']:
+        (to_body,) = msg.transforms
+        assert (to_body.parent_frame_id, to_body.child_frame_id) == ('map', 'base_link')
+        x = truth[divmod(log_time, 1_000_000_000)]
+        assert np.allclose(_vec(to_body.translation), frames.ned_to_enu(x[:3]), atol=1e-9)
+        assert _same_rotation(_quat(to_body.rotation), frames.quat_ned_frd_to_enu_flu(x[3:7]))
+
+    # The cloud: the scan's returns of the true pose, in base_link, with their ranges.
+    config = SimConfig()
+    seen = 0
+    for log_time, cloud in messages['/lidar']:
+        assert cloud.frame_id == 'base_link'
+        points = np.frombuffer(cloud.data, dtype='<f4').reshape(-1, 4)
+        x = truth[divmod(log_time, 1_000_000_000)]
+        ranges, _ = lidar.scan_states(x[None], centers[None], radii[None], config.lidar)
+        returns = np.sort(ranges[ranges < config.lidar.max_range])
+        assert np.allclose(np.sort(points[:, 3]), returns, atol=1e-4)
+        assert np.allclose(np.linalg.norm(points[:, :3], axis=1), points[:, 3], atol=1e-3)
+        seen += len(points)
+    assert seen > 0  # it flew past a sphere
+
+    # The plots: path errors, progress, speed, the action; the reward terms at the end.
+    metrics = [m for _, m in messages['/metrics']]
+    running = [m for m in metrics if 'progress' in m]
+    assert {'progress', 'cross_track_error', 'vertical_track_error', 'speed', 'action'} <= set(
+        running[-1])
+    assert 0 < running[-1]['progress'] <= 1 and running[-1]['speed'] > 1
+    assert any({'reward', 'reward_path', 'reward_collision', 'reward_crash'} <= set(m)
+               for m in metrics)
+    _, status = messages['/status'][-1]
+    assert status['running'] is False and status['end_reason'] and status['episode'] == '0'
