@@ -3,18 +3,23 @@
 import asyncio
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
 from foxglove_client import collect
 from foxglove_client import connect
 from foxglove_client import free_port
+from rclpy.qos import HistoryPolicy
+from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
 
 from quad_sim.core import frames
 from quad_sim.core import lidar
 from quad_sim.core.config import SimConfig
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import topics
+from quad_sim.ros import wire
 from quad_sim.ros.foxglove_view import TOPICS
 
 
@@ -32,11 +37,13 @@ def _same_rotation(a: np.ndarray, b: np.ndarray) -> bool:
 
 def test_a_client_sees_the_lockstep_twin_in_foxglove_schemas(procs, watcher):
     port = free_port()
-    truth, layout = {}, {}
-    watcher.node.create_subscription(
-        conv.Odometry, topics.GROUND_TRUTH,
-        lambda m: truth.__setitem__(conv.stamp_key(m.header.stamp), conv.odometry_to_state(m)),
-        topics.DEEP)
+    raw, layout = [], {}
+    # Every state, as bytes (a cheap callback) into a queue deeper than an episode: this
+    # process must not drop one while the twin runs ahead of it on a loaded machine.
+    every = QoSProfile(depth=20000, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST)
+    watcher.node.create_subscription(conv.Odometry, topics.GROUND_TRUTH, raw.append, every,
+                                     raw=True)
     watcher.node.create_subscription(
         conv.MarkerArray, topics.OBSTACLES,
         lambda m: layout.__setitem__('spheres', conv.markers_to_spheres(m)), topics.LATCHED)
@@ -67,6 +74,13 @@ def test_a_client_sees_the_lockstep_twin_in_foxglove_schemas(procs, watcher):
     watcher.node.create_subscription(conv.Odometry, topics.ODOM, lambda m: None, topics.DEEP)
     watcher.spin_until(lambda: twin.poll() is not None, 170, 'the twin to finish')
     thread.join(30)
+    count = -1
+    while count != len(raw):  # what is still queued: until a second brings nothing more
+        count = len(raw)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and len(raw) == count:
+            watcher.executor.spin_once(timeout_sec=0.05)
+    truth = dict(wire.read_odometry(data) for data in raw)
     output = twin.stdout.read()
     assert twin.returncode == 0, output
     assert 'episode 0 ended' in output

@@ -18,6 +18,7 @@ from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores
 from rosbags.typesys import get_typestore
 
+from quad_sim.core import frames
 from quad_sim.ros import bag
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import topics
@@ -96,6 +97,44 @@ def test_rosbags_reads_the_same_states_as_rclpy(recorded):
     a = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in odom])
     b = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in ours])
     assert np.array_equal(a, b)
+
+
+def test_bag_has_the_transforms_at_every_odometry_stamp_for_every_reader(recorded):
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with RosbagsReader(recorded) as reader:
+        decoded = {t: [typestore.deserialize_cdr(raw, c.msgtype)
+                       for c, _, raw in reader.messages() if c.topic == t]
+                   for t in ('/tf', '/tf_static', '/ground_truth')}
+    with open(bag.mcap_file(recorded), 'rb') as f:
+        seeking = [typestore.deserialize_cdr(m.data, s.name) for s, _, m in
+                   make_reader(f).iter_messages(topics=['/tf'])]
+    assert len(seeking) == len(decoded['/tf']) > 200
+    (mount,) = decoded['/tf_static']
+    assert [(t.header.frame_id, t.child_frame_id) for t in mount.transforms] == [
+        ('base_link', 'lidar_link')]
+    transforms = {}
+    for msg in seeking:
+        (to_odom, to_body) = msg.transforms
+        assert (to_odom.header.frame_id, to_odom.child_frame_id, to_body.header.frame_id,
+                to_body.child_frame_id) == ('map', 'odom', 'odom', 'base_link')
+        stamp = to_odom.header.stamp
+        transforms[(stamp.sec, stamp.nanosec)] = (to_odom.transform, to_body.transform)
+    for state in decoded['/ground_truth']:
+        stamp = state.header.stamp
+        to_odom, to_body = transforms[(stamp.sec, stamp.nanosec)]
+        q1 = np.array([to_odom.rotation.w, to_odom.rotation.x, to_odom.rotation.y,
+                       to_odom.rotation.z])
+        t2 = to_body.translation
+        p = np.array([to_odom.translation.x, to_odom.translation.y, to_odom.translation.z])
+        p += frames.quat_to_matrix(q1) @ np.array([t2.x, t2.y, t2.z])
+        truth = state.pose.pose.position
+        assert np.allclose(p, [truth.x, truth.y, truth.z], atol=1e-9)
+    # rosbag2's index of the bag knows the type and its hash.
+    info = yaml.safe_load((recorded / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    tf = {t['topic_metadata']['name']: t['topic_metadata']
+          for t in info['topics_with_message_count']}['/tf']
+    assert tf['type'] == 'tf2_msgs/msg/TFMessage'
+    assert tf['type_description_hash'].startswith('RIHS01_')
 
 
 def test_report_from_the_bag_alone(recorded, tmp_path):

@@ -145,3 +145,40 @@ def test_malformed_bytes_are_message_errors():
                                                              np.uint8)
     with pytest.raises(conv.MessageError, match='>= 0'):
         codec.ranges(negative.tobytes(), 25.0)
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_transforms_are_tf2_msgs_bytes_and_compose_to_the_truth(seed):
+    # tf2_msgs is not among the wheels: rosbags (its own CDR and Jazzy's types) is the judge.
+    from rosbags.typesys import Stores
+    from rosbags.typesys import get_typestore
+
+    from quad_sim.core import frames
+
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    rng = np.random.default_rng(seed)
+    truth = random_state(rng)
+    estimate = truth.copy()
+    estimate[:3] += rng.normal(size=3)
+    turn = rng.normal(size=3) * 0.1
+    estimate[3:7] = frames.quat_multiply(
+        truth[3:7], np.r_[np.cos(np.linalg.norm(turn) / 2), np.sin(np.linalg.norm(turn) / 2)
+                          * turn / np.linalg.norm(turn)])
+    data = wire.transforms((12, 345), truth, estimate)
+    msg = typestore.deserialize_cdr(data, 'tf2_msgs/msg/TFMessage')
+    assert typestore.serialize_cdr(msg, 'tf2_msgs/msg/TFMessage') == data
+    to_odom, to_body = msg.transforms
+    assert (to_odom.header.frame_id, to_odom.child_frame_id, to_body.header.frame_id,
+            to_body.child_frame_id) == ('map', 'odom', 'odom', 'base_link')
+    assert (to_body.header.stamp.sec, to_body.header.stamp.nanosec) == (12, 345)
+
+    def pose(t):
+        r = t.transform.rotation
+        return (np.array([t.transform.translation.x, t.transform.translation.y,
+                          t.transform.translation.z]), np.array([r.w, r.x, r.y, r.z]))
+
+    (p1, q1), (p2, q2) = pose(to_odom), pose(to_body)
+    assert np.allclose(p2, frames.ned_to_enu(estimate[:3]))  # odom -> base_link: the estimate
+    assert np.allclose(p1 + frames.quat_to_matrix(q1) @ p2, frames.ned_to_enu(truth[:3]))
+    q = frames.quat_multiply(q1, q2)
+    assert abs(abs(q @ frames.quat_ned_frd_to_enu_flu(truth[3:7])) - 1) < 1e-12

@@ -68,19 +68,48 @@ def _interface_file(type_name: str, suffix: str) -> Path:
     raise FileNotFoundError(f'no {kind} definition {name}{suffix} of {pkg} under {prefixes}')
 
 
+TF_MESSAGE = 'tf2_msgs/msg/TFMessage'
+"""/tf and /tf_static's type: tf2_msgs is not among the pip wheels, so its one message's
+definition (as ros2/geometry2 has it) and type description are written here."""
+
+
+def _type_description(type_name: str) -> dict:
+    """The type description (``.json``'s ``type_description_msg``) of ``pkg/msg/Type``."""
+    if type_name != TF_MESSAGE:
+        return json.loads(_interface_file(type_name, '.json').read_text())[
+            'type_description_msg']
+    from rosidl_generator_type_description import FIELD_TYPE_NAME_TO_ID
+
+    stamped = _type_description('geometry_msgs/msg/TransformStamped')
+    field = {'name': 'transforms', 'default_value': '', 'type': {
+        'type_id': FIELD_TYPE_NAME_TO_ID['FIELD_TYPE_NESTED_TYPE_UNBOUNDED_SEQUENCE'],
+        'capacity': 0, 'string_capacity': 0,
+        'nested_type_name': 'geometry_msgs/msg/TransformStamped'}}
+    referenced = [stamped['type_description'], *stamped['referenced_type_descriptions']]
+    return {'type_description': {'type_name': TF_MESSAGE, 'fields': [field]},
+            'referenced_type_descriptions': sorted(referenced, key=lambda t: t['type_name'])}
+
+
+def _msg_text(type_name: str) -> str:
+    if type_name == TF_MESSAGE:
+        return 'geometry_msgs/TransformStamped[] transforms\n'
+    return _interface_file(type_name, '.msg').read_text()
+
+
 def message_definition(type_name: str) -> tuple[str, str]:
     """The ``ros2msg`` definition text of ``pkg/msg/Type`` and its RIHS01 type hash, from the
-    ``.msg`` and ``.json`` files the message package installs under ``share/<pkg>/msg``."""
-    description = json.loads(_interface_file(type_name, '.json').read_text())
-    hashes = {h['type_name']: h['hash_string'] for h in description['type_hashes']}
-    nested = [t['type_name'] for t in
-              description['type_description_msg']['referenced_type_descriptions']]
-    parts = [_interface_file(type_name, '.msg').read_text()]
+    ``.msg`` and ``.json`` files the message package installs under ``share/<pkg>/msg``
+    (:data:`TF_MESSAGE`'s from here, hashed by rosidl's own function)."""
+    from rosidl_generator_type_description import calculate_type_hash
+
+    description = _type_description(type_name)
+    nested = [t['type_name'] for t in description['referenced_type_descriptions']]
+    parts = [_msg_text(type_name)]
     for dep in nested:
         pkg, _, name = dep.split('/')
-        text = _interface_file(dep, '.msg').read_text()
-        parts.append(f'{"=" * 80}\nMSG: {pkg}/{name}\n{text}')
-    return ''.join(p if p.endswith('\n') else p + '\n' for p in parts), hashes[type_name]
+        parts.append(f'{"=" * 80}\nMSG: {pkg}/{name}\n{_msg_text(dep)}')
+    return (''.join(p if p.endswith('\n') else p + '\n' for p in parts),
+            calculate_type_hash(description))
 
 
 def qos_to_dict(qos: QoSProfile) -> dict[str, Any]:

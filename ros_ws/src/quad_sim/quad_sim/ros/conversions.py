@@ -49,6 +49,9 @@ from quad_sim.core.path import checked_waypoints
 
 WORLD_FRAME = 'map'
 BODY_FRAME = 'base_link'
+ODOM_FRAME = 'odom'
+LIDAR_FRAME = 'lidar_link'
+"""The rangefinder's frame: at the vehicle's centre, along the body's axes (REP 103)."""
 ROTOR_NAMES = ('rotor_1', 'rotor_2', 'rotor_3', 'rotor_4')
 SCAN_FIELDS = ('x', 'y', 'z', 'range')
 
@@ -123,6 +126,22 @@ def odometry_to_state(msg: Odometry) -> np.ndarray:
     p, q, v, w = pose.position, pose.orientation, twist.linear, twist.angular
     return state_of_enu(np.array([p.x, p.y, p.z, q.w, q.x, q.y, q.z, v.x, v.y, v.z,
                                   w.x, w.y, w.z]))
+
+
+def tf_chain(truth: np.ndarray, estimate: np.ndarray
+             ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """``map -> odom`` and ``odom -> base_link`` (REP 105) of a true and an estimated packed
+    state (NED/FRD, 13,), each as (translation ENU (3,), quaternion (x, y, z, w)):
+    ``odom -> base_link`` is the estimate, ``map -> odom`` what carries it onto the truth
+    (the identity where they agree)."""
+    p_true, q_true = frames.ned_to_enu(truth[0:3]), frames.quat_ned_frd_to_enu_flu(truth[3:7])
+    p_est = frames.ned_to_enu(estimate[0:3])
+    q_est = frames.quat_ned_frd_to_enu_flu(estimate[3:7])
+    q_est_inverse = q_est * np.array([1.0, -1.0, -1.0, -1.0])
+    q_map = frames.quat_multiply(q_true, q_est_inverse)
+    p_map = p_true - frames.quat_to_matrix(q_map) @ p_est
+    xyzw = np.r_[1:4, 0]
+    return (p_map, q_map[xyzw]), (p_est, q_est[xyzw])
 
 
 def enu_state(x: np.ndarray) -> np.ndarray:

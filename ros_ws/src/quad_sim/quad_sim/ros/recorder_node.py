@@ -2,8 +2,12 @@
 
 Records the twin's topics by default (``topics`` parameter), subscribing reliably (latched
 topics transient local) and writing the QoS each publisher offers into the bag, storing rclpy's
-serialised bytes as they arrive. The bag is finalised on SIGINT and SIGTERM; after a SIGKILL
-every complete chunk is still readable (``reindex`` rewrites it for every reader).
+serialised bytes as they arrive. Where it records both ``ground_truth`` and ``odom`` it also
+writes ``/tf`` (``map -> odom -> base_link``, REP 105, at every odometry stamp: the estimate
+and what carries it onto the truth) and ``/tf_static`` (the LIDAR's mount), so that a viewer
+opening the bag has the vehicle and the cloud in place. The bag is finalised on SIGINT and
+SIGTERM; after a SIGKILL every complete chunk is still readable (``reindex`` rewrites it for
+every reader).
 """
 
 from __future__ import annotations
@@ -13,8 +17,10 @@ import sys
 from rclpy.node import Node
 
 from quad_sim.ros import bag
+from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics
+from quad_sim.ros import wire
 
 TWIN_TOPICS = {
     topics.PATH: 'nav_msgs/msg/Path',
@@ -29,6 +35,7 @@ TWIN_TOPICS = {
     '/clock': 'rosgraph_msgs/msg/Clock',
 }
 LATCHED_TOPICS = {topics.PATH, topics.OBSTACLES, topics.START}
+TF, TF_STATIC = '/tf', '/tf_static'
 
 
 class RecorderNode(Node):
@@ -45,6 +52,14 @@ class RecorderNode(Node):
         p = runtime.declare_parameters(self, self.PARAMETERS)
         self.writer = bag.BagWriter(p.output)
         self.pending = {self.resolve_topic_name(t): t for t in p.topics}
+        # /tf from the two odometries of each stamp: (sec, nanosec) -> state, until paired.
+        self.odometry = {self.resolve_topic_name(t): {} for t in (topics.GROUND_TRUTH,
+                                                                  topics.ODOM)}
+        self.tf = set(self.odometry) <= set(self.pending)
+        if self.tf:
+            self.writer.add_topic(TF, bag.TF_MESSAGE, [topics.STREAM])
+            self.writer.add_topic(TF_STATIC, bag.TF_MESSAGE, [topics.LATCHED])
+        self.static_written = False
         self.create_timer(0.2, self._subscribe_new)
         self._subscribe_new()
         self.get_logger().info(f'recording {len(p.topics)} topics to {self.writer.file}')
@@ -66,8 +81,30 @@ class RecorderNode(Node):
             del self.pending[name]
 
     def _record(self, topic: str, data: bytes) -> None:
-        if not self.writer.closed:
-            self.writer.write(topic, data, self.get_clock().now().nanoseconds)
+        if self.writer.closed:
+            return
+        now = self.get_clock().now().nanoseconds
+        self.writer.write(topic, data, now)
+        if self.tf and topic in self.odometry:
+            self._transforms(topic, data, now)
+
+    def _transforms(self, topic: str, data: bytes, now: int) -> None:
+        try:
+            stamp, x = wire.read_odometry(data)
+        except conv.MessageError:
+            return  # recorded as it came; no transform of it
+        truth_name, odom_name = self.odometry
+        self.odometry[topic][stamp] = x
+        truth, odom = self.odometry[truth_name], self.odometry[odom_name]
+        if stamp not in truth or stamp not in odom:
+            for store in (truth, odom):  # a partner that never comes: keep a few steps
+                while len(store) > 100:
+                    del store[next(iter(store))]
+            return
+        if not self.static_written:
+            self.writer.write(TF_STATIC, wire.lidar_mount(stamp), now)
+            self.static_written = True
+        self.writer.write(TF, wire.transforms(stamp, truth.pop(stamp), odom.pop(stamp)), now)
 
     def close(self) -> None:
         self.writer.close()

@@ -103,6 +103,14 @@ class Replayer(Node):
             rclpy.spin_once(self, timeout_sec=0.05)
 
 
+def _importable(type_name: str) -> bool:
+    try:
+        bag.message_class(type_name)
+    except (ImportError, AttributeError, ValueError):
+        return False
+    return True
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='replay', description=__doc__.splitlines()[0])
     parser.add_argument('bag', help='bag folder or .mcap file')
@@ -131,6 +139,11 @@ def main(argv: Sequence[str] | None = None) -> int:
               f'replaying the {len(contents.records)} messages of its complete chunks '
               '(`reindex` rewrites it for every reader)', file=sys.stderr)
     records = [r for r in contents.records if r.topic != '/clock']
+    missing = sorted({r.type_name for r in records if not _importable(r.type_name)})
+    if missing:  # the pip install has no tf2_msgs: /tf and /tf_static stay in the bag
+        print(f'replay: no Python messages of {", ".join(missing)} here (a ROS install has '
+              'them); not republishing their topics', file=sys.stderr)
+        records = [r for r in records if r.type_name not in missing]
     qos = {topic: recorded_qos(metadata) for topic, metadata in contents.channels.items()}
     if not records:
         print(f'error: no messages to replay in {args.bag}', file=sys.stderr)

@@ -151,6 +151,7 @@ class SimNode(Node):
         self.end_pub = self.create_publisher(conv.DiagnosticStatus, topics.EPISODE_END,
                                              topics.EVENTS)
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', topics.STREAM)
+        self.tf_pub = self._transform_publisher()
         runtime.subscribe(self, conv.Path, topics.PATH, self._on_path, topics.LATCHED)
         runtime.subscribe(self, conv.MarkerArray, topics.OBSTACLES, self._on_obstacles,
                           topics.LATCHED)
@@ -240,6 +241,21 @@ class SimNode(Node):
         self.publish_odometry()
         self.publish_status()
 
+    def _transform_publisher(self):
+        """/tf (``map -> odom -> base_link`` of each state, while anything subscribes), and
+        the LIDAR's mount on /tf_static, where tf2_msgs is installed (a ROS install); the pip
+        wheels have none: said once (the recorder writes both into every bag)."""
+        try:
+            from tf2_msgs.msg import TFMessage
+        except ImportError:
+            self.get_logger().info('tf2_msgs is not installed (the pip wheels): no /tf; '
+                                   'recorded bags carry it')
+            return None
+        static = self.create_publisher(TFMessage, '/tf_static', topics.LATCHED)
+        static.publish(wire.lidar_mount((0, 0)))
+        self._static_pub = static  # kept: a latched sample lives with its publisher
+        return self.create_publisher(TFMessage, '/tf', topics.STREAM)
+
     def publish_odometry(self) -> None:
         stamp = self.stamp
         # /clock and the status only where someone listens (the recorder, a monitor): built
@@ -252,6 +268,8 @@ class SimNode(Node):
         self.truth_pub.publish(truth)
         self.odom_pub.publish(truth if estimate is self.sim.x else
                               wire.odometry(estimate[0], key))
+        if self.tf_pub is not None and self.tf_pub.get_subscription_count():
+            self.tf_pub.publish(wire.transforms(key, self.sim.x[0], estimate[0]))
         if self.mode == 'realtime':
             self.published[key] = time.monotonic()
         self.sends += 1

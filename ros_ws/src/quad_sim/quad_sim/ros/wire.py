@@ -249,3 +249,44 @@ class CloudCodec:
             return stamp, conv.checked_ranges(points[:, 3].reshape(self.shape), max_range)
         layout = _read_cloud_layout(r)
         return stamp, conv.ranges_of_cloud(*layout, r.octets(), self.shape, max_range)
+
+
+# --- /tf and /tf_static --------------------------------------------------------------------
+
+def tf_message(transforms: list[tuple[tuple[int, int], str, str, np.ndarray, np.ndarray]]
+               ) -> bytes:
+    """Serialised tf2_msgs/TFMessage of transforms (stamp (sec, nanosec), parent frame, child
+    frame, translation (3,), quaternion (x, y, z, w)): written here, as tf2_msgs is not among
+    the pip wheels (a real install has it; the bytes are the same)."""
+    out = bytearray(_HEADER)
+
+    def align(size: int) -> None:
+        out.extend(b'\x00' * (-(len(out) - 4) % size))
+
+    def string(text: str) -> None:
+        data = text.encode() + b'\x00'
+        align(4)
+        out.extend(struct.pack('<I', len(data)) + data)
+
+    out.extend(struct.pack('<I', len(transforms)))
+    for stamp, parent, child, translation, rotation in transforms:
+        align(4)
+        out.extend(struct.pack('<iI', *stamp))
+        string(parent)
+        string(child)
+        align(8)
+        out.extend(np.concatenate((translation, rotation)).astype('<f8').tobytes())
+    return bytes(out)
+
+
+def transforms(stamp: tuple[int, int], truth: np.ndarray, estimate: np.ndarray) -> bytes:
+    """/tf of one step: ``map -> odom -> base_link`` (:func:`conversions.tf_chain`)."""
+    to_odom, to_body = conv.tf_chain(truth, estimate)
+    return tf_message([(stamp, conv.WORLD_FRAME, conv.ODOM_FRAME, *to_odom),
+                       (stamp, conv.ODOM_FRAME, conv.BODY_FRAME, *to_body)])
+
+
+def lidar_mount(stamp: tuple[int, int]) -> bytes:
+    """/tf_static: the rangefinder at the vehicle's centre, along its axes."""
+    return tf_message([(stamp, conv.BODY_FRAME, conv.LIDAR_FRAME, np.zeros(3),
+                        np.array([0.0, 0.0, 0.0, 1.0]))])
