@@ -45,6 +45,17 @@ def test_a_policy_flies_its_flight_config_in_every_node(monkeypatch):
     assert realtime['recorder_node'] == {'output': 'bag', 'use_sim_time': False}
     assert realtime['sim_node']['odom_subscribers'] == 2
     assert realtime['sim_node']['truth_subscribers'] == 2
+    # use_sim_time: every node, or none, where the user says so.
+    for value in (True, False):
+        told = graph.nodes(graph.Options(record='bag', use_sim_time=str(value).lower()))
+        assert all(n.parameters['use_sim_time'] is value for n in told
+                   if n.executable != 'sim_node')
+        assert 'use_sim_time' not in next(
+            n for n in told if n.executable == 'sim_node').parameters  # it is the clock
+    with pytest.raises(ValueError, match='use_sim_time must be one of'):
+        graph.Options(use_sim_time='yes')
+    with pytest.raises(ValueError, match='needs lockstep'):
+        graph.Options(mode='realtime', use_sim_time='true')
     # The world's nodes get its profile.
     windy = {n.executable: n.parameters for n in graph.nodes(graph.Options(profile='harsh'))}
     assert windy['sim_node']['profile'] == windy['lidar_node']['profile'] == 'harsh'

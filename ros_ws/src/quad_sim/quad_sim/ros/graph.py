@@ -23,6 +23,8 @@ from typing import Any
 
 from quad_sim.ros import topics
 
+SIM_TIME = ('auto', 'true', 'false')
+
 
 @dataclass(frozen=True)
 class Options:
@@ -51,6 +53,12 @@ class Options:
                 'without sleeping (0: never)'})
     observers: int = field(default=0, metadata={
         'help': 'lockstep: extra odom subscribers to wait for (monitors, tests)'})
+    use_sim_time: str = field(default='auto', metadata={
+        'help': "'true': every node on the sim's /clock (lockstep only: realtime has none) "
+                "but the sim, which is the clock; 'false': none; 'auto': the recorder in "
+                'lockstep (it logs by sim time; the other nodes stamp what they send with '
+                'the stamp of the state it answers, and a /clock callback each would slow '
+                'the loop)'})
     foxglove: int = field(default=0, metadata={
         'help': 'serve a live Foxglove view on this port of 127.0.0.1 (0: none; the twin '
                 "command's bare --foxglove: 8765)"})
@@ -62,6 +70,12 @@ class Options:
             raise ValueError(f'command must be one of {topics.COMMANDS}, got {self.command!r}')
         if self.busy_poll < 0 or self.observers < 0 or self.seed < 0:
             raise ValueError('busy_poll, observers and seed must be >= 0')
+        if self.use_sim_time not in SIM_TIME:
+            raise ValueError(f'use_sim_time must be one of {SIM_TIME}, got '
+                             f'{self.use_sim_time!r}')
+        if self.use_sim_time == 'true' and self.mode == 'realtime':
+            raise ValueError('use_sim_time true needs lockstep: in realtime nothing publishes '
+                             '/clock')
         if not 0 <= self.foxglove <= 65535:
             raise ValueError(f'foxglove must be a port in [0, 65535], got {self.foxglove}')
 
@@ -107,7 +121,8 @@ def nodes(options: Options) -> list[NodeSpec]:
     # Only the recorder reads the clock (its log time); the LIDAR and policy nodes stamp what
     # they send with the stamp of what they answer, and a /clock subscription would cost each
     # of them a callback per step on the lockstep loop's critical path.
-    sim_time = {'use_sim_time': lockstep}
+    sim_time = {'use_sim_time': lockstep if options.use_sim_time == 'auto'
+                else options.use_sim_time == 'true'}
     # The two nodes of every lockstep step poll for its next message instead of sleeping.
     poll = {'busy_poll': options.busy_poll} if lockstep else {}
     config = flight_config(options)
@@ -130,6 +145,9 @@ def nodes(options: Options) -> list[NodeSpec]:
     ]
     if options.foxglove:
         out.append(NodeSpec('viewer_node', {'port': options.foxglove}))
+    if options.use_sim_time != 'auto':  # every node but the clock, as the user asked
+        out = [n if n.executable == 'sim_node' else
+               NodeSpec(n.executable, {**n.parameters, **sim_time}) for n in out]
     return out
 
 

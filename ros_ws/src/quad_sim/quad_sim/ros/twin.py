@@ -124,8 +124,9 @@ def parse_args(argv: Sequence[str] | None) -> tuple[graph.Options, argparse.Name
     parser = argparse.ArgumentParser(prog='twin', description=__doc__.splitlines()[0])
     for name, default, description in graph.arguments():
         flag = '--' + name.replace('_', '-')
-        if name in ('mode', 'command'):
-            choices = topics.MODES if name == 'mode' else topics.COMMANDS
+        if name in ('mode', 'command', 'use_sim_time'):
+            choices = {'mode': topics.MODES, 'command': topics.COMMANDS,
+                       'use_sim_time': graph.SIM_TIME}[name]
             parser.add_argument(flag, choices=choices, default=default, help=description)
         elif name == 'foxglove':
             parser.add_argument(flag, type=int, nargs='?', const=topics.FOXGLOVE_PORT,
