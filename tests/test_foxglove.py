@@ -131,3 +131,37 @@ def test_a_client_sees_the_lockstep_twin_in_foxglove_schemas(procs, watcher):
                for m in metrics)
     _, status = messages['/status'][-1]
     assert status['running'] is False and status['end_reason'] and status['episode'] == '0'
+
+
+def test_the_shipped_layout_shows_what_the_view_and_the_bags_carry():
+    import json
+    from pathlib import Path
+
+    from quad_sim.core.reward import RewardConfig
+    from quad_sim.core.reward import ray_weights
+    from quad_sim.core.reward import reward_terms
+    from quad_sim.ros.recorder_node import TF
+    from quad_sim.ros.recorder_node import TWIN_TOPICS
+
+    layout = json.loads((Path(__file__).parents[1] / 'docs/foxglove/twin_layout.json')
+                        .read_text())
+    panels = layout['configById']
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node['first']) + leaves(
+            node['second'])
+
+    assert sorted(leaves(layout['layout'])) == sorted(panels)
+    shown = set(TOPICS) | {'/' + t for t in TWIN_TOPICS} | {TF}
+    assert set(panels['3D!twin']['topics']) <= shown
+    config = SimConfig()
+    terms = reward_terms(np.zeros(1), np.zeros(1), np.zeros((1, 3)),
+                         np.zeros((1, 15, 15), np.float32), np.zeros(1), np.zeros(1, bool),
+                         RewardConfig(), ray_weights(config.lidar))
+    fields = {'progress', 'cross_track_error', 'vertical_track_error', 'speed', 'reward'} | {
+        f'reward_{name}' for name in terms if name != 'total'}
+    plotted = [p['value'] for name, panel in panels.items() if name.startswith('Plot!')
+               for p in panel['paths']]
+    assert plotted and all(v.startswith('/metrics.') for v in plotted)
+    assert {v.removeprefix('/metrics.') for v in plotted} <= fields
+    assert panels['RawMessages!status']['topicPath'] in TOPICS
