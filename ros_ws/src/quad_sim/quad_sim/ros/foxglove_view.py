@@ -128,20 +128,28 @@ class View:
         self._spheres: tuple[np.ndarray, np.ndarray] | None = None
         self.trail: deque[np.ndarray] = deque(maxlen=TRAIL_POINTS)
         self._trail_ns = -1
-        self.truth: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # stamp -> ENU pose
         self._tracking = None  # the core's tracking of the true position, when a path is in
         self.ended = False  # the episode shown has ended (until the next one's path)
         self.action: list[float] = []
         self.speed = 0.0
         self.now_ns = 0  # the stamp of the latest true state: the episode's status has none
 
-    def due(self, stream: str, period: float | None = None) -> bool:
-        """Whether ``stream`` is due again (wall-clock decimation); marks it sent if so."""
+    def due(self, stream: str, period: float | None = None, mark: bool = True) -> bool:
+        """Whether ``stream`` is due again (wall-clock decimation); marks it sent if so
+        (unless ``mark`` is false: a peek)."""
         now = time.monotonic()
         if now - self._last.get(stream, -math.inf) < (period or self.period):
             return False
-        self._last[stream] = now
+        if mark:
+            self._last[stream] = now
         return True
+
+    def wants_state(self, stamp_ns: int) -> bool:
+        """Whether a true state of ``stamp_ns`` would be drawn (a trail point is due by sim
+        time, or a frame by wall time): the feed decodes only those."""
+        return (self._trail_ns < 0 or stamp_ns - self._trail_ns >= TRAIL_PERIOD_S * 1e9
+                or self.due('tf', mark=False)
+                or (self._scene is not None and self.due('scene', SCENE_PERIOD_S, mark=False)))
 
     # --- the layout ------------------------------------------------------------------
 
@@ -190,10 +198,6 @@ class View:
         """A true state (NED/FRD, 13,): the transforms, the trail and the vehicle."""
         position = frames.ned_to_enu(x[0:3])
         quat = frames.quat_ned_frd_to_enu_flu(x[3:7])
-        self.now_ns = stamp_ns
-        self.truth[stamp_ns] = (position, quat)
-        while len(self.truth) > 64:
-            del self.truth[next(iter(self.truth))]
         self.speed = float(np.linalg.norm(x[7:10]))
         if self._trail_ns < 0 or stamp_ns - self._trail_ns >= TRAIL_PERIOD_S * 1e9:
             self.trail.append(position)
@@ -248,14 +252,13 @@ class View:
 
     # --- the sensor and the episode --------------------------------------------------
 
-    def on_scan(self, points_enu: np.ndarray, ranges: np.ndarray, stamp_ns: int) -> None:
+    def on_scan(self, points_enu: np.ndarray, ranges: np.ndarray, x: np.ndarray,
+                stamp_ns: int) -> None:
         """A scan's points (N, 3) in ``map`` (NaN where a ray did not return) and ranges (N,),
-        drawn in ``base_link`` by the true pose of its stamp."""
-        pose = self.truth.get(stamp_ns)
-        if pose is None:
-            return
+        drawn in ``base_link`` by the true state ``x`` (NED/FRD, 13,) of its stamp."""
         hit = np.isfinite(ranges) & np.all(np.isfinite(points_enu), axis=1)
-        position, quat = pose
+        position = frames.ned_to_enu(x[0:3])
+        quat = frames.quat_ned_frd_to_enu_flu(x[3:7])
         body = _rotate(_conjugate(quat), points_enu[hit] - position).T
         data = np.empty((body.shape[0], 4), dtype='<f4')
         data[:, :3] = body
@@ -301,6 +304,7 @@ class Feed:
     def __init__(self, view: View) -> None:
         self.view = view
         self.dropped = 0
+        self.states: dict[int, bytes] = {}  # the latest true states, serialised, by stamp
         self._routes = {
             topics.PATH: self._path, topics.OBSTACLES: self._obstacles,
             topics.GROUND_TRUTH: self._truth, topics.SCAN: self._scan,
@@ -337,18 +341,28 @@ class Feed:
         self.view.on_obstacles(centers, radii, 0 if stamp is None else _ns(stamp))
 
     def _truth(self, data: bytes) -> None:
-        stamp, x = wire.read_odometry(data)
-        self.view.on_truth(x, stamp[0] * 1_000_000_000 + stamp[1])
+        # Every step: its stamp only (a few µs); decoded when drawn or a scan needs it.
+        sec, nanosec = wire.read_stamp(data)
+        stamp = sec * 1_000_000_000 + nanosec
+        self.states[stamp] = data
+        if len(self.states) > 64:
+            del self.states[next(iter(self.states))]
+        self.view.now_ns = stamp
+        if self.view.wants_state(stamp):
+            self.view.on_truth(wire.read_odometry(data)[1], stamp)
 
     def _scan(self, data: bytes) -> None:
-        if not self.view.due('lidar'):
-            return
+        sec, nanosec = wire.read_stamp(data)
+        state = self.states.get(sec * 1_000_000_000 + nanosec)
+        if state is None or not self.view.due('lidar'):
+            return  # drawn by the pose of its own stamp, or not at all
         msg = deserialize_message(data, conv.PointCloud2)
         if ([f.name for f in msg.fields] != list(conv.SCAN_FIELDS) or msg.point_step != 16
                 or msg.is_bigendian or len(msg.data) != 16 * msg.width * msg.height):
             raise conv.MessageError('not a scan cloud of the twin')
         cloud = np.frombuffer(bytes(msg.data), dtype='<f4').reshape(-1, 4).astype(float)
-        self.view.on_scan(cloud[:, :3], cloud[:, 3], _ns(msg.header.stamp))
+        self.view.on_scan(cloud[:, :3], cloud[:, 3], wire.read_odometry(state)[1],
+                          _ns(msg.header.stamp))
 
     def _end(self, data: bytes) -> None:
         msg = deserialize_message(data, conv.DiagnosticStatus)
