@@ -114,10 +114,18 @@ def test_a_client_sees_the_lockstep_twin_in_foxglove_schemas(procs, watcher):
         assert cloud.frame_id == 'base_link'
         points = np.frombuffer(cloud.data, dtype='<f4').reshape(-1, 4)
         x = truth[divmod(log_time, 1_000_000_000)]
-        ranges, _ = lidar.scan_states(x[None], centers[None], radii[None], config.lidar)
-        returns = np.sort(ranges[ranges < config.lidar.max_range])
-        assert np.allclose(np.sort(points[:, 3]), returns, atol=1e-4)
-        assert np.allclose(np.linalg.norm(points[:, :3], axis=1), points[:, 3], atol=1e-3)
+        ranges, euler = lidar.scan_states(x[None], centers[None], radii[None], config.lidar)
+        ranges = ranges.reshape(-1)
+        hit = ranges < config.lidar.max_range
+        # Where the core's rays end, in map, ray by ray; the cloud's points taken back from
+        # base_link by the true pose must land there.
+        directions = lidar.ray_directions(euler[:, 2], euler[:, 1], config.lidar)[0]
+        ends = frames.ned_to_enu(x[:3] + directions[hit] * ranges[hit, None])
+        attitude = frames.quat_ned_frd_to_enu_flu(x[3:7])
+        back = frames.rotate(np.broadcast_to(attitude, (len(points), 4)),
+                             points[:, :3].astype(float)) + frames.ned_to_enu(x[:3])
+        assert np.allclose(points[:, 3], ranges[hit], atol=1e-4)
+        assert np.allclose(back, ends, atol=1e-3)
         seen += len(points)
     assert seen > 0  # it flew past a sphere
 
@@ -152,7 +160,7 @@ def test_the_shipped_layout_shows_what_the_view_and_the_bags_carry():
             node['second'])
 
     assert sorted(leaves(layout['layout'])) == sorted(panels)
-    shown = set(TOPICS) | {'/' + t for t in TWIN_TOPICS} | {TF}
+    shown = set(TOPICS) | {'/' + t.lstrip('/') for t in TWIN_TOPICS} | {TF}
     assert set(panels['3D!twin']['topics']) <= shown
     config = SimConfig()
     terms = reward_terms(np.zeros(1), np.zeros(1), np.zeros((1, 3)),
@@ -165,3 +173,44 @@ def test_the_shipped_layout_shows_what_the_view_and_the_bags_carry():
     assert plotted and all(v.startswith('/metrics.') for v in plotted)
     assert {v.removeprefix('/metrics.') for v in plotted} <= fields
     assert panels['RawMessages!status']['topicPath'] in TOPICS
+
+
+def _serialised(msg) -> bytes:
+    from rclpy.serialization import serialize_message
+
+    return serialize_message(msg)
+
+
+def test_the_feed_drops_what_it_cannot_read_and_goes_on():
+    from quad_sim.ros.foxglove_view import Feed
+    from quad_sim.ros.foxglove_view import View
+
+    view = View(port=0)
+    try:
+        feed = Feed(view)
+        good = wire.odometry(np.r_[0.0, 0, -10, 1, 0, 0, 0, np.zeros(6)], (0, 0))
+        action = conv.action_to_message(np.full(4, np.nan), 'velocity_command',
+                                        conv.to_time(0.0))
+        topics_ = (topics.PATH, topics.OBSTACLES, topics.GROUND_TRUTH, topics.SCAN,
+                   topics.ACTION, topics.EPISODE_END, topics.STATUS)
+        bad = [b'', b'\x00\x01\x00\x00' + b'\xff' * 7, good[:20]]
+        for topic in topics_:
+            for data in bad:
+                view._last.clear()  # everything due: every handler reads
+                feed(topic, data)
+        feed(topics.ACTION, _serialised(action))  # NaN: no number for the JSON
+        assert feed.dropped == len(topics_) * len(bad) + 1, feed.last_error  # + the NaN
+        assert feed(topics.GROUND_TRUTH, good)  # and it goes on
+    finally:
+        view.close()
+
+
+def test_a_port_in_use_is_a_clear_error():
+    from quad_sim.ros.foxglove_view import View
+
+    view = View(port=0)
+    try:
+        with pytest.raises(ValueError, match='cannot serve the Foxglove view'):
+            View(port=view.port)
+    finally:
+        view.close()

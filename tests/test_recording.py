@@ -134,7 +134,9 @@ def test_bag_has_the_transforms_at_every_odometry_stamp_for_every_reader(recorde
     tf = {t['topic_metadata']['name']: t['topic_metadata']
           for t in info['topics_with_message_count']}['/tf']
     assert tf['type'] == 'tf2_msgs/msg/TFMessage'
-    assert tf['type_description_hash'].startswith('RIHS01_')
+    # Jazzy's own hash of the type (as rosbag2 records it elsewhere).
+    assert tf['type_description_hash'] == (
+        'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087')
 
 
 def test_report_from_the_bag_alone(recorded, tmp_path):

@@ -87,6 +87,11 @@ def euler_to_quat(euler: np.ndarray) -> np.ndarray:
     )
 
 
+def quat_conjugate(quat: np.ndarray) -> np.ndarray:
+    """The inverse rotation of unit quaternions ``(..., 4)``."""
+    return np.asarray(quat, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0])
+
+
 def quat_to_euler(quat: np.ndarray) -> np.ndarray:
     """Zyx Euler angles ``(..., 3)`` = (roll, pitch, yaw) of unit quaternions ``(..., 4)``.
 

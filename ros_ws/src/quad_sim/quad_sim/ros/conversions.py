@@ -137,8 +137,7 @@ def tf_chain(truth: np.ndarray, estimate: np.ndarray
     p_true, q_true = frames.ned_to_enu(truth[0:3]), frames.quat_ned_frd_to_enu_flu(truth[3:7])
     p_est = frames.ned_to_enu(estimate[0:3])
     q_est = frames.quat_ned_frd_to_enu_flu(estimate[3:7])
-    q_est_inverse = q_est * np.array([1.0, -1.0, -1.0, -1.0])
-    q_map = frames.quat_multiply(q_true, q_est_inverse)
+    q_map = frames.quat_multiply(q_true, frames.quat_conjugate(q_est))
     p_map = p_true - frames.quat_to_matrix(q_map) @ p_est
     xyzw = np.r_[1:4, 0]
     return (p_map, q_map[xyzw]), (p_est, q_est[xyzw])

@@ -151,7 +151,7 @@ class SimNode(Node):
         self.end_pub = self.create_publisher(conv.DiagnosticStatus, topics.EPISODE_END,
                                              topics.EVENTS)
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', topics.STREAM)
-        self.tf_pub = self._transform_publisher()
+        self.tf_pub, self.tf_static_pub = self._transform_publishers()
         runtime.subscribe(self, conv.Path, topics.PATH, self._on_path, topics.LATCHED)
         runtime.subscribe(self, conv.MarkerArray, topics.OBSTACLES, self._on_obstacles,
                           topics.LATCHED)
@@ -241,20 +241,20 @@ class SimNode(Node):
         self.publish_odometry()
         self.publish_status()
 
-    def _transform_publisher(self):
-        """/tf (``map -> odom -> base_link`` of each state, while anything subscribes), and
-        the LIDAR's mount on /tf_static, where tf2_msgs is installed (a ROS install); the pip
-        wheels have none: said once (the recorder writes both into every bag)."""
+    def _transform_publishers(self):
+        """/tf (``map -> odom -> base_link`` of each state, while anything subscribes) and
+        /tf_static (the LIDAR's mount, latched), where tf2_msgs is installed (a ROS
+        install); the pip wheels have none: said once (the recorder writes both into every
+        bag)."""
         try:
             from tf2_msgs.msg import TFMessage
         except ImportError:
             self.get_logger().info('tf2_msgs is not installed (the pip wheels): no /tf; '
                                    'recorded bags carry it')
-            return None
+            return None, None
         static = self.create_publisher(TFMessage, '/tf_static', topics.LATCHED)
         static.publish(wire.lidar_mount((0, 0)))
-        self._static_pub = static  # kept: a latched sample lives with its publisher
-        return self.create_publisher(TFMessage, '/tf', topics.STREAM)
+        return self.create_publisher(TFMessage, '/tf', topics.STREAM), static
 
     def publish_odometry(self) -> None:
         stamp = self.stamp

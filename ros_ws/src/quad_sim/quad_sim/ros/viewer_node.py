@@ -9,6 +9,7 @@ WebSocket) with the shipped layout ``docs/foxglove/twin_layout.json``.
 
 from __future__ import annotations
 
+import functools
 import sys
 
 from rclpy.node import Node
@@ -19,7 +20,6 @@ from rclpy.qos import ReliabilityPolicy
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics
-from quad_sim.ros.foxglove_view import PORT
 from quad_sim.ros.foxglove_view import Feed
 from quad_sim.ros.foxglove_view import View
 
@@ -39,9 +39,10 @@ class ViewerNode(Node):
     PARAMETERS = {
         'host': runtime.Parameter('127.0.0.1', 'address the Foxglove WebSocket server binds to',
                                   bool, 'an address'),
-        'port': runtime.Parameter(PORT, 'its port (0: any free one, logged)',
+        'port': runtime.Parameter(topics.FOXGLOVE_PORT, 'its port (0: any free one, logged)',
                                   lambda v: 0 <= v <= 65535, 'in [0, 65535]'),
-        'rate': runtime.positive('frames a second of the scene, transforms and scan', 30.0),
+        'rate': runtime.positive('frames a second of the transform, vehicle, cloud and '
+                                 'metrics', 30.0),
     }
 
     def __init__(self) -> None:
@@ -50,9 +51,14 @@ class ViewerNode(Node):
         self.view = View(p.host, p.port, p.rate)
         self.feed = Feed(self.view)
         for topic, (msg_type, qos) in SUBSCRIBED.items():
-            handler = self.feed.route(topic)
-            self.create_subscription(msg_type, topic, handler, qos, raw=True)
+            self.create_subscription(msg_type, topic, functools.partial(self._on, topic), qos,
+                                     raw=True)
         self.get_logger().info(f'Foxglove live view on ws://{p.host}:{self.view.port}')
+
+    def _on(self, topic: str, data: bytes) -> None:
+        if not self.feed(topic, data):
+            self.get_logger().error(f'rejected {self.feed.last_error} ({self.feed.dropped} '
+                                    'so far)', throttle_duration_sec=1.0)
 
     def close(self) -> None:
         self.view.close()
