@@ -59,5 +59,5 @@ viewer_node:
     host: 127.0.0.1
     # its port (0: any free one, logged)
     port: 8765
-    # frames a second of the scene, transforms and scan
+    # frames a second of the transform, vehicle, cloud and metrics
     rate: 30.0
