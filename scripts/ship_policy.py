@@ -45,6 +45,8 @@ from quad_sim.core.config import from_mapping  # noqa: E402
 from quad_sim.core.config import to_mapping  # noqa: E402
 from quad_sim.core.scenarios import TRAINING  # noqa: E402
 from quad_sim.core.scenarios import UNSEEN  # noqa: E402
+from quad_train.cli import add_ray_arguments  # noqa: E402
+from quad_train.cli import runner  # noqa: E402
 from quad_train.config import TrainConfig  # noqa: E402
 from quad_train.evaluate import evaluate  # noqa: E402
 from quad_train.evaluate import results_table  # noqa: E402
@@ -185,6 +187,7 @@ def main() -> None:
     parser.add_argument('--robustness', action='store_true',
                         help='add the robustness curves (policy and baseline, 3d-obstacles, '
                              '--episodes-unseen per level)')
+    add_ray_arguments(parser)
     args = parser.parse_args()
     if args.preset is not None and not (PRESETS / args.preset).is_file():
         parser.error(f'--preset: no file {PRESETS / args.preset}')
@@ -212,24 +215,27 @@ def main() -> None:
     (out / 'sim.yaml').write_text(yaml.safe_dump(to_mapping(config), sort_keys=False))
     start = time.perf_counter()
     per_world, metrics = {}, {}
-    for k, profile in enumerate(args.profiles):
-        world = config.with_profile(profile)
-        print(f'evaluating in the {profile} world', flush=True)
-        results = evaluate(controller, list(TRAINING), args.episodes_train, args.seed, world,
-                           progress=True)
-        results |= evaluate(controller, list(UNSEEN), args.episodes_unseen, args.seed, world,
-                            progress=True)
-        folder = out / 'evaluation' / ('' if k == 0 else profile)
-        write_report(results, folder, args.name, world)
-        per_world[profile] = results
-        metrics |= {(n if k == 0 else f'{n} ({profile})'): r.metrics
-                    for n, r in results.items()}
-    eval_s = time.perf_counter() - start
+    with runner(args) as fly:  # here, or sharded on Ray with --ray
+        for k, profile in enumerate(args.profiles):
+            world = config.with_profile(profile)
+            print(f'evaluating in the {profile} world', flush=True)
+            results = evaluate(str(out), list(TRAINING), args.episodes_train, args.seed, world,
+                               progress=True, runner=fly)
+            results |= evaluate(str(out), list(UNSEEN), args.episodes_unseen, args.seed,
+                                world, progress=True, runner=fly)
+            folder = out / 'evaluation' / ('' if k == 0 else profile)
+            write_report(results, folder, args.name, world)
+            per_world[profile] = results
+            metrics |= {(n if k == 0 else f'{n} ({profile})'): r.metrics
+                        for n, r in results.items()}
+        eval_s = time.perf_counter() - start
+        points = None
+        if args.robustness:
+            print('robustness curves', flush=True)
+            points = robustness(['baseline', str(out)], ['3d-obstacles'], args.episodes_unseen,
+                                args.seed, runner=fly)
     curves = ''
-    if args.robustness:
-        print('robustness curves', flush=True)
-        points = robustness(['baseline', str(out)], '3d-obstacles', args.episodes_unseen,
-                            args.seed)
+    if points is not None:
         write_robustness(points, out / 'evaluation' / 'robustness',
                          f'3d-obstacles, {args.episodes_unseen} episodes per level, realistic '
                          f'world (seed {args.seed})')
@@ -262,10 +268,12 @@ Wilson intervals on the rates. `quad_train robustness --controller baseline {out
     # the curriculum that trains it again: the preset file's, else the run's own
     plan = yaml.safe_load((PRESETS / preset).read_text()) if has_preset else run_config
     total = sum(stage['steps'] for stage in plan['stages'])
+    seed = metadata[-1]['seed']
     if has_preset:
-        retrain = (f'```\nquad_train train --preset {Path(preset).stem}\n```\n\n'
+        other_seed = f' --seed {seed}' if seed != plan.get('seed', 0) else ''
+        retrain = (f'```\nquad_train train --preset {Path(preset).stem}{other_seed}\n```\n\n'
                    f'trains it from the preset file `{PRESETS / preset}` ({total:,} {unit} in '
-                   f'{len(plan["stages"])} stage(s), seed {plan.get("seed", 0)}).')
+                   f'{len(plan["stages"])} stage(s), seed {seed}).')
     else:
         retrain = (f'```\nquad_train train --preset policies/{args.name}/config.yaml\n```\n\n'
                    f"trains its run's own TrainConfig: no preset file under `{PRESETS}` has "
@@ -292,6 +300,14 @@ Wilson intervals on the rates. `quad_train robustness --controller baseline {out
                       + (f' of its {total:,}' if steps < total else '')
                       + (f', resumed once, from its checkpoint `{Path(resumed).name}`'
                          if resumed else '') + '.')
+    if len(runs) > 1 or args.prior_hours:
+        wall_time = (f'{wall / 3600:.2f} h wall time along the lineage (each run cut where the '
+                     'next branched off it, the last at the shipped step; the runs in full: '
+                     f'{everything / 3600:.2f} h)')
+    else:
+        wall_time = f'{wall / 3600:.2f} h wall time'
+    first, last = metadata[0].get('git_commit_at_start'), metadata[-1]['git_commit']
+    commits = f'{first} (resumed at {last})' if first and first != last else str(last)
     if args.history:
         provenance += f' {args.history}'
     if changes:
@@ -342,9 +358,7 @@ twin --controller {fly}
 
 **Provenance.** {provenance}
 
-**Training.** {trained}, seed {metadata[-1]['seed']}; {wall / 3600:.2f} h wall time along the
-lineage (each run cut where the next branched off it, the last at the shipped step; the runs
-in full: {everything / 3600:.2f} h); git {metadata[-1]['git_commit']}, on {machine['cpus']} CPU
+**Training.** {trained}, seed {seed}; {wall_time}; git {commits}, on {machine['cpus']} CPU
 cores ({machine['processor']}), torch {machine['torch']}, no GPU.
 
 ## Evaluation

@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 
-from quad_sim.core.baseline import BaselineController
 from quad_sim.core.config import SimConfig
 from quad_sim.core.reward import RewardConfig
 from quad_train.cli import main
@@ -37,8 +36,8 @@ def test_cli_writes_results_json_markdown_and_figures(tmp_path, capsys):
 
 
 def test_same_seed_same_table():
-    a = evaluate(BaselineController(), ['3d-obstacles'], episodes=4, seed=2, config=FAST)
-    b = evaluate(BaselineController(), ['3d-obstacles'], episodes=4, seed=2, config=FAST)
+    a = evaluate('baseline', ['3d-obstacles'], episodes=4, seed=2, config=FAST)
+    b = evaluate('baseline', ['3d-obstacles'], episodes=4, seed=2, config=FAST)
     assert results_table(a, 'x') == results_table(b, 'x')
     assert np.array_equal(a['3d-obstacles'].ape_mean, b['3d-obstacles'].ape_mean)
 

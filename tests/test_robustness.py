@@ -15,6 +15,10 @@ def test_wilson_intervals_match_the_formula_by_hand():
     assert wilson(0, 50) == pytest.approx((0.0, 3.8414588 / 53.8414588), abs=1e-6)
     assert wilson(5, 50) == pytest.approx((0.04348, 0.21356), abs=1e-4)
     assert wilson(50, 50)[1] == 1.0
+    for n in range(1, 201):  # the rate inside its interval, rounding and all
+        for k in (0, 1, n - 1, n):
+            low, high = wilson(k, n)
+            assert low <= k / n <= high
     with pytest.raises(ValueError, match='n must be >= 1'):
         wilson(0, 0)
 
@@ -32,15 +36,17 @@ def test_a_level_changes_one_figure_of_the_base_world():
 
 def test_the_robustness_command_writes_its_table_and_figure(tmp_path, capsys):
     out = tmp_path / 'rob'
-    assert main(['robustness', '--controller', 'baseline', '--scenario', '3d', '--episodes',
-                 '2', '--winds', '0', '6', '--lidar-sigmas', '--out', str(out),
+    assert main(['robustness', '--controller', 'baseline', '--scenario', '3d', 'vertical',
+                 '--episodes', '2', '--winds', '0', '6', '--lidar-sigmas', '--out', str(out),
                  '--quiet']) == 0
     rows = json.loads((out / 'robustness.json').read_text())
-    assert [(r['axis'], r['level']) for r in rows] == [('wind', 0.0), ('wind', 6.0)]
+    assert [(r['scenario'], r['axis'], r['level']) for r in rows] == [
+        ('3d', 'wind', 0.0), ('vertical', 'wind', 0.0), ('3d', 'wind', 6.0),
+        ('vertical', 'wind', 6.0)]
     assert all(r['episodes'] == 2 and r['failure_rate_low'] <= r['failure_rate']
                <= r['failure_rate_high'] for r in rows)
     for ext in ('csv', 'md', 'png'):
         assert (out / f'robustness.{ext}').stat().st_size > 0
-    assert '| baseline | wind | 6 m/s | 2 |' in capsys.readouterr().out
+    assert '| baseline | 3d | wind | 6 m/s | 2 |' in capsys.readouterr().out
     for bad in (['--winds', '-1'], ['--winds', '60'], ['--winds', '--lidar-sigmas']):
         assert main(['robustness', '--controller', 'baseline', *bad, '--out', str(out)]) == 2

@@ -97,6 +97,15 @@ def test_tiny_run_saves_resumes_and_loads(tmp_path, tiny_config):
     again = train(config, tmp_path / 'resumed', resume=run / 'checkpoints' / 'step_000000256.zip',
                   progress=False)
     assert json.loads((tmp_path / 'resumed' / 'metadata.json').read_text())['steps'] == 512
+    # Resumed in its own folder, a run keeps its wall time and the commit it started from.
+    # (metadata written before it kept that commit had only the last one)
+    started = {k: v for k, v in meta.items() if k != 'git_commit_at_start'}
+    started['git_commit'] = 'f' * 40
+    (run / 'metadata.json').write_text(json.dumps(started))
+    train(config, run, resume=run / 'checkpoints' / 'step_000000256.zip', progress=False)
+    resumed = json.loads((run / 'metadata.json').read_text())
+    assert resumed['git_commit_at_start'] == 'f' * 40
+    assert resumed['wall_time_before_s'] == meta['wall_time_s'] < resumed['wall_time_s']
     controller, flight = load_controller(again)
     assert controller.obs_rms is not None
     assert flight.observe_action  # as the fast preset has it

@@ -519,11 +519,11 @@ def test_no_node_outlives_a_killed_twin(tmp_path, procs, watcher):
     os.kill(twin.pid, signal.SIGKILL)  # the twin alone, not its nodes' process groups
     twin.wait(30)
 
-    def nodes_left() -> int:
-        return subprocess.run(['pgrep', '-f', str(config_file)], capture_output=True,
-                              text=True).stdout.count('\n')
+    def nodes_left() -> str:
+        return subprocess.run(['pgrep', '-af', str(config_file)], capture_output=True,
+                              text=True).stdout
 
     end = time.monotonic() + 60
     while nodes_left() and time.monotonic() < end:
         time.sleep(0.2)  # polling the process table, not waiting on an event: there is none
-    assert nodes_left() == 0
+    assert not nodes_left(), f'outlived the twin: {nodes_left()}'

@@ -15,6 +15,8 @@ setup(
         ('share/' + package_name, ['package.xml']),
     ],
     install_requires=['setuptools', 'numpy', 'gymnasium', 'stable-baselines3', 'matplotlib'],
+    # Sharded evaluation and sweeps only (quad_train.cluster, quad_train.sweep).
+    extras_require={'ray': ['ray[tune]>=2.61']},
     python_requires='>=3.10',
     zip_safe=True,
     maintainer='quad_sim maintainers',

@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,11 @@ from quad_train.run_folder import write_metadata
 
 
 def callbacks(  # noqa: C901 (three small callback classes that share the run's state)
-    config: TrainConfig, out_dir: Path, metadata: dict[str, Any], progress: bool
+    config: TrainConfig,
+    out_dir: Path,
+    metadata: dict[str, Any],
+    progress: bool,
+    on_checkpoint: Callable[[Path, int], None] | None = None,
 ):
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -46,7 +51,8 @@ def callbacks(  # noqa: C901 (three small callback classes that share the run's 
             return True
 
     class Checkpoints(BaseCallback):
-        """Model + VecNormalize every ``checkpoint_every`` steps, and the run's metadata."""
+        """Model + VecNormalize every ``checkpoint_every`` steps, and the run's metadata; then
+        ``on_checkpoint(file, steps)`` (a sweep's evaluation)."""
 
         def __init__(self) -> None:
             super().__init__()
@@ -58,10 +64,13 @@ def callbacks(  # noqa: C901 (three small callback classes that share the run's 
 
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next:
-                save_policy(self.model, out_dir / 'checkpoints' / f'step_{self.num_timesteps:09d}',
-                            config.flight_config(self.num_timesteps))
+                file = save_policy(
+                    self.model, out_dir / 'checkpoints' / f'step_{self.num_timesteps:09d}',
+                    config.flight_config(self.num_timesteps))
                 self.next += config.checkpoint_every
                 write_metadata(out_dir, metadata, self.num_timesteps)
+                if on_checkpoint is not None:
+                    on_checkpoint(file, self.num_timesteps)
             return True
 
     class Progress(BaseCallback):

@@ -7,24 +7,44 @@ import dataclasses
 import sys
 import time
 from collections.abc import Sequence
+from contextlib import contextmanager
 
 from quad_sim.core.config import SimConfig
+
+
+@contextmanager
+def runner(args: argparse.Namespace):
+    """Where the episodes fly: here, or sharded on Ray (``--ray [ADDRESS]``, see
+    :func:`add_ray_arguments`)."""
+    from quad_train.evaluate import fly_here
+
+    if args.ray is None:
+        yield fly_here
+        return
+    from quad_train.cluster import connected
+    from quad_train.cluster import ray_runner
+
+    with connected(args.ray or None, args.workers) as ray:
+        yield ray_runner(ray)
 
 
 def _evaluate(args: argparse.Namespace) -> int:
     from quad_sim.controllers import load_controller
     from quad_train.evaluate import evaluate
+    from quad_train.evaluate import resolve_scenarios
     from quad_train.evaluate import results_table
 
     # A policy flies its own flight config unless one is given (and checked against it).
-    controller, config = load_controller(
+    _, config = load_controller(
         args.controller, SimConfig.from_yaml(args.config) if args.config else None)
-    config = config or SimConfig()
     if args.profile:
         config = config.with_profile(args.profile)
+    scenarios = resolve_scenarios(args.scenario)  # a bad name fails before Ray starts
     start = time.perf_counter()
-    results = evaluate(controller, args.scenario, args.episodes, args.seed, config, args.out,
-                       progress=not args.quiet, label=args.controller)
+    with runner(args) as fly:
+        results = evaluate(args.controller, scenarios, args.episodes, args.seed, config,
+                           args.out, progress=not args.quiet, label=args.controller,
+                           runner=fly)
     print(results_table(results, args.controller))
     print(f'\n{sum(r.metrics["episodes"] for r in results.values())} episodes in '
           f'{time.perf_counter() - start:.1f} s; results and figures in {args.out}')
@@ -94,14 +114,30 @@ def _robustness(args: argparse.Namespace) -> int:
     from quad_train.robustness import write
 
     start = time.perf_counter()
-    points = robustness(args.controller, args.scenario, args.episodes, args.seed,
-                        args.profile, args.winds, args.lidar_sigmas, progress=not args.quiet)
-    title = (f'{args.scenario}, {args.episodes} episodes per level, {args.profile} world '
-             f'(seed {args.seed})')
+    with runner(args) as fly:
+        points = robustness(args.controller, args.scenario, args.episodes, args.seed,
+                            args.profile, args.winds, args.lidar_sigmas,
+                            progress=not args.quiet, runner=fly)
+    title = (f'{", ".join(args.scenario)}, {args.episodes} episodes per level, '
+             f'{args.profile} world (seed {args.seed})')
     files = write(points, Path(args.out), title)
     print(table(points))
     print(f'\n{len(points)} levels in {time.perf_counter() - start:.0f} s; '
           f'{", ".join(str(f) for f in files)}')
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from quad_train.sweep import Sweep
+    from quad_train.sweep import run_sweep
+
+    sweep = Sweep.load(args.sweep)  # every error in the file before anything starts
+    files = run_sweep(sweep, Path(args.sweep), Path(args.out), args.address,
+                      progress=not args.quiet)
+    print(files[0].read_text())
+    print(f'trial table and figure: {", ".join(str(f) for f in files)}')
     return 0
 
 
@@ -116,6 +152,15 @@ def _truncated(config, total: int):
     if left > 0:
         stages[-1] = dataclasses.replace(stages[-1], steps=stages[-1].steps + left)
     return dataclasses.replace(config, stages=tuple(stages))
+
+
+def add_ray_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--ray', nargs='?', const='', default=None, metavar='ADDRESS',
+                        help="shard the episodes across Ray workers: the cluster whose head is "
+                             "at ADDRESS (HOST:PORT), or without one a local Ray on this "
+                             "machine (needs the extra: pip install 'quad_train[ray]')")
+    parser.add_argument('--workers', type=int, default=None,
+                        help='CPUs of the local Ray (default: all; ignored with an ADDRESS)')
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -138,6 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "the config's own, ideal for every policy's flight config)")
     ev.add_argument('--out', default='runs/evaluate', help='output folder')
     ev.add_argument('--quiet', action='store_true', help='no progress output')
+    add_ray_arguments(ev)
     ev.set_defaults(func=_evaluate)
     tr = sub.add_parser('train', help='train PPO through a curriculum (checkpoints, resume)')
     tr.add_argument('--preset', default=None,
@@ -154,7 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
                         'noise, with 95 % intervals (a table and a figure)')
     ro.add_argument('--controller', nargs='+', default=['baseline', 'default'],
                     help='controllers to compare (default: baseline default)')
-    ro.add_argument('--scenario', default='3d-obstacles', help='scenario (default 3d-obstacles)')
+    ro.add_argument('--scenario', nargs='+', default=['3d-obstacles'],
+                    help='scenarios (default 3d-obstacles)')
     ro.add_argument('--episodes', type=int, default=50, help='episodes per level')
     ro.add_argument('--seed', type=int, default=0, help='episode k uses seed + k')
     ro.add_argument('--profile', default='realistic',
@@ -165,7 +212,19 @@ def build_parser() -> argparse.ArgumentParser:
                     help='LIDAR range sigmas, m (default 0 0.03 0.1 0.3; none: no curve)')
     ro.add_argument('--out', default='runs/robustness', help='output folder')
     ro.add_argument('--quiet', action='store_true', help='no progress output')
+    add_ray_arguments(ro)
     ro.set_defaults(func=_robustness)
+    sw = sub.add_parser('sweep', help='training runs of a preset with fields varied, on Ray '
+                        'Tune, judged at every checkpoint (a table and a figure)')
+    sw.add_argument('sweep', help='the sweep file (YAML: preset, space, metric, scheduler)')
+    sw.add_argument('--out', required=True,
+                    help='the sweep folder: a run folder per trial; the same folder again '
+                         'goes on with an interrupted sweep')
+    sw.add_argument('--address', default=None,
+                    help="HOST:PORT of a Ray cluster's head (default: a local Ray on this "
+                         'machine)')
+    sw.add_argument('--quiet', action='store_true', help='no Tune status output')
+    sw.set_defaults(func=_sweep)
     fc = sub.add_parser('flight-config', help="write a model's flight config from its run "
                         '(runs trained before 0.5.0 wrote none)')
     fc.add_argument('models', nargs='+', help='model .zip files of a run folder')
@@ -180,7 +239,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError) as err:
+    except (ValueError, FileNotFoundError, ConnectionError, ModuleNotFoundError) as err:
         print(f'error: {err}', file=sys.stderr)
         return 2
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 import sys
 import time
+from collections.abc import Callable
+from collections.abc import Iterator
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +17,8 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from quad_sim.controllers import Controller
+from quad_sim.controllers import flight_config_file
+from quad_sim.controllers import load_controller
 from quad_sim.core import metrics
 from quad_sim.core.clock import DecisionClock
 from quad_sim.core.config import SimConfig
@@ -40,6 +44,13 @@ THESIS_RESULTS: dict[str, dict[str, float | None]] = {
 }
 """docs/model.md §11: the thesis's Tables 4.1 and 4.2."""
 
+DRAWN = 10
+"""Episodes of a scenario whose trajectories an evaluation keeps, for its figure."""
+BLOCK = 64
+"""Episodes a controller decides for in one call: an evaluation's batch goes to it in blocks
+of this many, so that an episode's actions do not depend on how many fly beside it (a matrix
+product's rounding depends on its shape), and a sharded evaluation cuts at block edges."""
+
 
 @dataclass
 class ScenarioResult:
@@ -53,7 +64,7 @@ class ScenarioResult:
     """(T,) its standard deviation over the running episodes, m."""
     layouts: list[Scenario]
     trajectories: list[np.ndarray]
-    """Per episode (T_i + 1, 3) NED positions, m."""
+    """(T_i + 1, 3) NED positions, m, of the first :data:`DRAWN` episodes (the figures')."""
     end_reasons: list[str]
 
 
@@ -68,31 +79,83 @@ def resolve_scenarios(names: Sequence[str | ScenarioSpec]) -> list[ScenarioSpec]
     return out
 
 
-def run_episodes(
+@dataclass
+class Flight:
+    """Episodes as flown, before any metric: what a result is made of. Flights of consecutive
+    episodes of one scenario join into the flight of them all (a sharded evaluation's), which
+    gives the same result as flying them together."""
+
+    layouts: list[Scenario]
+    progress: np.ndarray
+    """(N,) final s / L."""
+    collided: np.ndarray
+    """(N,) bool."""
+    reasons: np.ndarray
+    """(N,) :class:`EndReason` values."""
+    errors: np.ndarray
+    """(T, N) path error Err_t, m (0 once an episode has ended)."""
+    running: np.ndarray
+    """(T, N) bool: episode n was running at step t."""
+    trajectories: list[np.ndarray]
+    """(T_n + 1, 3) NED positions, m, of those of its episodes among the first
+    :data:`DRAWN`."""
+
+    @classmethod
+    def join(cls, flights: Sequence[Flight]) -> Flight:
+        """The flights one after another, as if flown together."""
+        steps = max(f.errors.shape[0] for f in flights)
+
+        def padded(array: np.ndarray) -> np.ndarray:
+            return np.pad(array, ((0, steps - array.shape[0]), (0, 0)))
+
+        return cls(
+            [layout for f in flights for layout in f.layouts],
+            np.concatenate([f.progress for f in flights]),
+            np.concatenate([f.collided for f in flights]),
+            np.concatenate([f.reasons for f in flights]),
+            np.concatenate([padded(f.errors) for f in flights], axis=1),
+            np.concatenate([padded(f.running) for f in flights], axis=1),
+            [t for f in flights for t in f.trajectories],
+        )
+
+    def result(self, name: str, step_size: float) -> ScenarioResult:
+        summary = metrics.summarize(self.progress, self.collided, self.errors, self.running,
+                                    step_size)
+        mean, std = metrics.ape_series(self.errors, self.running)
+        return ScenarioResult(name, summary, mean, std, self.layouts, self.trajectories,
+                              [EndReason(int(r)).label for r in self.reasons])
+
+
+def fly(
     controller: Controller,
     scenario: str | ScenarioSpec,
-    episodes: int = 50,
+    episodes: range,
     seed: int = 0,
     config: SimConfig | None = None,
     progress: bool = False,
-) -> ScenarioResult:
-    """Fly ``episodes`` episodes at once; episode k is drawn from a generator seeded
-    ``seed + k`` (as vehicle k of ``make_vec_env(seed=seed)``), and ends as in the env."""
+) -> Flight:
+    """Fly episodes ``episodes`` at once; episode k is drawn from a generator seeded
+    ``seed + k`` (as vehicle k of ``make_vec_env(seed=seed)``), and ends as in the env. An
+    episode's noise is keyed by its layout (:mod:`quad_sim.core.noise`), so it flies the same
+    whatever other episodes fly beside it, and its controller sees it in the same block of
+    :data:`BLOCK` where ``episodes`` starts at a multiple of it."""
     spec = get_scenario(scenario)
     config = config if config is not None else SimConfig()
-    sim = BatchSimulator(episodes, config)
-    layouts = [spec.sample(seeding.np_random(seed + k)[0]) for k in range(episodes)]
-    sim.reset(range(episodes), layouts)
+    n = len(episodes)
+    sim = BatchSimulator(n, config)
+    layouts = [spec.sample(seeding.np_random(seed + k)[0]) for k in episodes]
+    sim.reset(range(n), layouts)
     max_steps = config.reward.max_steps
-    errors = np.zeros((max_steps, episodes))
-    running_log = np.zeros((max_steps, episodes), dtype=bool)
-    positions = np.zeros((max_steps + 1, episodes, 3))
-    positions[0] = sim.x[:, :3]
-    running = np.ones(episodes, dtype=bool)
-    final_progress = np.zeros(episodes)
-    collided = np.zeros(episodes, dtype=bool)
-    reasons = np.zeros(episodes, dtype=np.int8)
-    lengths = np.zeros(episodes, dtype=np.int64)
+    errors = np.zeros((max_steps, n))
+    running_log = np.zeros((max_steps, n), dtype=bool)
+    drawn = len(range(episodes.start, min(episodes.stop, DRAWN)))  # the first rows, if any
+    positions = np.zeros((max_steps + 1, drawn, 3))
+    positions[0] = sim.x[:drawn, :3]
+    running = np.ones(n, dtype=bool)
+    final_progress = np.zeros(n)
+    collided = np.zeros(n, dtype=bool)
+    reasons = np.zeros(n, dtype=np.int8)
+    lengths = np.zeros(n, dtype=np.int64)
     start = time.perf_counter()
     tty = sys.stderr.isatty()
     lead, tail = ('\r', '') if tty else ('', '\n')
@@ -100,9 +163,9 @@ def run_episodes(
     clock = DecisionClock.for_config(config)
     for t in range(max_steps):
         if clock.decides(t):  # the env's decisions: the action is held in between
-            actions, _ = controller.predict(sim.observation(slice(None)), deterministic=True)
+            actions = decide(controller, sim.observation(slice(None)))
         result = sim.step_actions(actions)
-        positions[t + 1] = sim.x[:, :3]
+        positions[t + 1] = sim.x[:drawn, :3]
         errors[t] = np.hypot(sim.tracking.cross_track, sim.tracking.vertical_track)
         running_log[t] = running
         ended = running & (result.terminated | result.truncated)
@@ -113,49 +176,95 @@ def run_episodes(
         running &= ~ended
         if progress and (t % (500 if tty else 2000) == 0 or not running.any()):
             # One updating line on a terminal, a line per report in a log file.
-            print(f'{lead}  {spec.name}: step {t + 1}, {running.sum()} of {episodes} '
+            print(f'{lead}  {spec.name}: step {t + 1}, {running.sum()} of {n} '
                   f'episodes running, {time.perf_counter() - start:.0f} s', end=tail,
                   file=sys.stderr)
         if not running.any():
             break
     if progress and tty:
         print(file=sys.stderr)
-    errors, running_log = errors[: t + 1], running_log[: t + 1]
-    summary = metrics.summarize(final_progress, collided, errors, running_log,
-                                config.params.step_size)
-    mean, std = metrics.ape_series(errors, running_log)
-    return ScenarioResult(
-        spec.name,
-        summary,
-        mean,
-        std,
-        layouts,
-        [positions[: lengths[k] + 1, k].copy() for k in range(episodes)],
-        [EndReason(int(r)).label for r in reasons],
-    )
+    return Flight(layouts, final_progress, collided, reasons,
+                  np.where(running_log, errors, 0.0)[: t + 1], running_log[: t + 1],
+                  [positions[: lengths[k] + 1, k].copy() for k in range(drawn)])
+
+
+def decide(controller: Controller, observation: dict[str, np.ndarray]) -> np.ndarray:
+    """The controller's actions for a batch, decided in blocks of :data:`BLOCK`."""
+    n = len(next(iter(observation.values())))
+    return np.concatenate([
+        controller.predict({k: v[a: a + BLOCK] for k, v in observation.items()},
+                           deterministic=True)[0]
+        for a in range(0, n, BLOCK)])
+
+
+def run_episodes(
+    controller: Controller,
+    scenario: str | ScenarioSpec,
+    episodes: int = 50,
+    seed: int = 0,
+    config: SimConfig | None = None,
+    progress: bool = False,
+) -> ScenarioResult:
+    """Fly ``episodes`` episodes at once (:func:`fly`: episode k seeded ``seed + k``)."""
+    spec = get_scenario(scenario)
+    config = config if config is not None else SimConfig()
+    flight = fly(controller, spec, range(episodes), seed, config, progress)
+    return flight.result(spec.name, config.params.step_size)
+
+
+@dataclass(frozen=True)
+class Job:
+    """Episodes to fly: a controller by name (loaded where it flies, :mod:`quad_sim.controllers`),
+    a scenario and the config that sets its world."""
+
+    controller: str
+    scenario: ScenarioSpec
+    episodes: int
+    seed: int
+    config: SimConfig
+
+
+Runner = Callable[[Sequence[Job], bool], Iterator[Flight]]
+"""Flies jobs and yields their flights in order (progress output or not): :func:`fly_here`
+in this process, :func:`quad_train.cluster.ray_runner` sharded across a Ray cluster."""
+
+
+def fly_here(jobs: Sequence[Job], progress: bool = False) -> Iterator[Flight]:
+    """Fly each job in this process, its episodes all at once."""
+    for job in jobs:
+        controller, config = load_controller(job.controller, job.config, threads=1)
+        yield fly(controller, job.scenario, range(job.episodes), job.seed, config, progress)
 
 
 def evaluate(
-    controller: Controller,
+    controller: str,
     scenarios: Sequence[str | ScenarioSpec],
     episodes: int = 50,
     seed: int = 0,
     config: SimConfig | None = None,
     out_dir: str | Path | None = None,
     progress: bool = False,
-    label: str = 'controller',
+    label: str | None = None,
+    runner: Runner = fly_here,
 ) -> dict[str, ScenarioResult]:
-    """Run every scenario and, with ``out_dir``, write ``results.json``, ``results.md``,
-    ``ape.png`` and one ``trajectories_<scenario>.png`` per scenario.
+    """Fly controller ``controller`` (a name, :func:`quad_sim.controllers.load_controller`) on
+    every scenario with ``config`` (default: a policy's flight config, the thesis's for the
+    baseline) and, with ``out_dir``, write ``results.json``, ``results.md``, ``ape.png`` and
+    one ``trajectories_<scenario>.png`` per scenario.
 
     Returns:
         ``{scenario name: ScenarioResult}``.
     """
-    results = {}
-    for spec in resolve_scenarios(scenarios):
-        results[spec.name] = run_episodes(controller, spec, episodes, seed, config, progress)
+    if config is None:
+        file = flight_config_file(controller)
+        config = SimConfig.from_yaml(file) if file else SimConfig()
+    jobs = [Job(str(controller), spec, episodes, seed, config)
+            for spec in resolve_scenarios(scenarios)]
+    flights = runner(jobs, progress)
+    results = {job.scenario.name: flight.result(job.scenario.name, config.params.step_size)
+               for job, flight in zip(jobs, flights)}
     if out_dir is not None:
-        write_report(results, Path(out_dir), label, config or SimConfig())
+        write_report(results, Path(out_dir), label or str(controller), config)
     return results
 
 
@@ -200,8 +309,8 @@ def write_report(
     files.append(plots.save(plots.ape_figure(series, config.params.step_size),
                             out_dir / 'ape.png'))
     for name, res in results.items():
-        shown = slice(0, 10)
-        fig = plots.trajectory_figure(res.layouts[shown], res.trajectories[shown],
-                                      f'{label} on {name} ({min(10, len(res.layouts))} episodes)')
+        drawn = len(res.trajectories)
+        fig = plots.trajectory_figure(res.layouts[:drawn], res.trajectories,
+                                      f'{label} on {name} ({drawn} episodes)')
         files.append(plots.save(fig, out_dir / f'trajectories_{name}.png'))
     return files

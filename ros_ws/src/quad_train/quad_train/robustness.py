@@ -18,10 +18,13 @@ from dataclasses import dataclass
 from dataclasses import replace
 from pathlib import Path
 
-from quad_sim.core.config import SimConfig
+from quad_sim.controllers import load_controller
 from quad_sim.core.disturbances import Disturbances
 from quad_sim.core.disturbances import load_profile
-from quad_train.evaluate import run_episodes
+from quad_sim.core.scenarios import get_scenario
+from quad_train.evaluate import Job
+from quad_train.evaluate import Runner
+from quad_train.evaluate import fly_here
 
 WINDS = (0.0, 2.0, 4.0, 6.0, 8.0)
 """Mean wind speeds of the wind curve, m/s."""
@@ -38,7 +41,8 @@ def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
     denominator = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denominator
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denominator
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # At p = 0 (or 1) the bound is p itself, but for rounding: keep p inside its interval.
+    return max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
 
 
 @dataclass(frozen=True)
@@ -46,6 +50,7 @@ class Point:
     """One controller at one level."""
 
     controller: str
+    scenario: str
     axis: str
     """``wind`` (m/s) or ``lidar_sigma`` (m)."""
     level: float
@@ -64,7 +69,8 @@ class Point:
 
     def row(self) -> dict:
         fr, cr = wilson(self.failures, self.episodes), wilson(self.collisions, self.episodes)
-        return {'controller': self.controller, 'axis': self.axis, 'level': self.level,
+        return {'controller': self.controller, 'scenario': self.scenario, 'axis': self.axis,
+                'level': self.level,
                 'episodes': self.episodes, 'failure_rate': self.failure_rate,
                 'failure_rate_low': fr[0], 'failure_rate_high': fr[1],
                 'collision_rate': self.collision_rate, 'collision_rate_low': cr[0],
@@ -84,17 +90,18 @@ def level_world(base: Disturbances, axis: str, level: float) -> Disturbances:
 
 def robustness(
     controllers: Sequence[str],
-    scenario: str = '3d-obstacles',
+    scenarios: Sequence[str] = ('3d-obstacles',),
     episodes: int = 50,
     seed: int = 0,
     profile: str | Path = 'realistic',
     winds: Sequence[float] = WINDS,
     lidar_sigmas: Sequence[float] = LIDAR_SIGMAS,
     progress: bool = True,
+    runner: Runner = fly_here,
 ) -> list[Point]:
-    """Fly every controller at every level; the same seeds at every level."""
-    from quad_sim.controllers import load_controller
-
+    """Fly every controller on every scenario at every level, the same seeds at every level:
+    one job per controller, scenario and level, flown by ``runner`` (here, or sharded on
+    Ray)."""
     base = load_profile(profile)
     for name, levels in (('winds', winds), ('lidar_sigmas', lidar_sigmas)):
         if any(not (v >= 0 and math.isfinite(v)) for v in levels):
@@ -102,35 +109,38 @@ def robustness(
     if not winds and not lidar_sigmas:
         raise ValueError('no levels: give winds, LIDAR sigmas or both')
     # Every world and controller first: a bad level or name fails before anything flies.
-    worlds = [(axis, float(level), level_world(base, axis, level))
-              for axis, levels in (('wind', winds), ('lidar_sigma', lidar_sigmas))
-              for level in levels]
-    loaded = [(name, *load_controller(name, None)) for name in controllers]
+    specs = [get_scenario(s) for s in ([scenarios] if isinstance(scenarios, str)
+                                       else scenarios)]
+    flown = {name: load_controller(name, None)[1] for name in controllers}
+    grid = [(axis, float(level), name, spec)
+            for axis, values in (('wind', winds), ('lidar_sigma', lidar_sigmas))
+            for level in values for name in flown for spec in specs]
+    jobs = [Job(name, spec, episodes, seed,
+                flown[name].with_profile(level_world(base, axis, level)))
+            for axis, level, name, spec in grid]
     points = []
-    for axis, level, world in worlds:
-        for name, controller, config in loaded:
-            flown = (config or SimConfig()).with_profile(world)
-            result = run_episodes(controller, scenario, episodes, seed, flown)
-            m = result.metrics
-            n = int(m['episodes'])
-            points.append(Point(name, axis, level, n, round(m['failure_rate'] * n),
-                                round(m['collision_rate'] * n), m['median_ape_m']))
-            if progress:
-                p = points[-1]
-                print(f'  {name} at {axis} {level:g}: FR {p.failure_rate:.2f}, '
-                      f'CR {p.collision_rate:.2f}', file=sys.stderr)
+    for (axis, level, name, spec), job, flight in zip(grid, jobs, runner(jobs, False)):
+        m = flight.result(spec.name, job.config.params.step_size).metrics
+        n = int(m['episodes'])
+        points.append(Point(name, spec.name, axis, level, n, round(m['failure_rate'] * n),
+                            round(m['collision_rate'] * n), m['median_ape_m']))
+        if progress:
+            p = points[-1]
+            print(f'  {name} on {spec.name} at {axis} {level:g}: FR {p.failure_rate:.2f}, '
+                  f'CR {p.collision_rate:.2f}', file=sys.stderr)
     return points
 
 
 def table(points: Sequence[Point]) -> str:
     """A markdown table of the points, rates with their 95 % intervals."""
-    lines = ['| controller | axis | level | episodes | FR [95 % CI] | CR [95 % CI] | median APE |',
-             '|---|---|---|---|---|---|---|']
+    lines = ['| controller | scenario | axis | level | episodes | FR [95 % CI] | CR [95 % CI] '
+             '| median APE |', '|---|---|---|---|---|---|---|---|']
     for p in points:
         r = p.row()
         ape = '–' if p.median_ape_m is None else f'{p.median_ape_m:.2f} m'
         unit = 'm/s' if p.axis == 'wind' else 'm'
-        lines.append(f'| {p.controller} | {p.axis} | {p.level:g} {unit} | {p.episodes} | '
+        lines.append(f'| {p.controller} | {p.scenario} | {p.axis} | {p.level:g} {unit} | '
+                     f'{p.episodes} | '
                      f'{p.failure_rate:.2f} [{r["failure_rate_low"]:.2f}, '
                      f'{r["failure_rate_high"]:.2f}] | {p.collision_rate:.2f} '
                      f'[{r["collision_rate_low"]:.2f}, {r["collision_rate_high"]:.2f}] | '
@@ -148,8 +158,11 @@ def figure(points: Sequence[Point], title: str):
                              squeeze=False)
     labels = {'wind': 'mean wind speed [m/s]', 'lidar_sigma': 'LIDAR range sigma [m]'}
     for row, axis in zip(axes, axes_names):
-        for name in dict.fromkeys(p.controller for p in points):
-            mine = [p for p in points if p.axis == axis and p.controller == name]
+        several = len({p.scenario for p in points}) > 1
+        for controller, scenario in dict.fromkeys((p.controller, p.scenario) for p in points):
+            mine = [p for p in points if p.axis == axis and p.controller == controller
+                    and p.scenario == scenario]
+            name = f'{controller} on {scenario}' if several else controller
             x = [p.level for p in mine]
             for ax, key in zip(row[:2], ('failure_rate', 'collision_rate')):
                 rows = [p.row() for p in mine]

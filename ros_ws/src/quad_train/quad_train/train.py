@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import yaml
@@ -69,8 +70,10 @@ def train(
     out_dir: str | Path,
     resume: str | Path | None = None,
     progress: bool = True,
+    on_checkpoint: Callable[[Path, int], None] | None = None,
 ) -> Path:
-    """Train (or continue) a run; returns the path of the final ``model.zip``."""
+    """Train (or continue) a run; returns the path of the final ``model.zip``.
+    ``on_checkpoint(file, steps)`` runs after each checkpoint is saved."""
     out_dir = Path(out_dir)
     resume = Path(resume) if resume is not None else None
     if resume is not None and not resume.is_file():
@@ -78,15 +81,21 @@ def train(
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / 'config.yaml').write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
     old = out_dir / 'metadata.json'
-    before = json.loads(old.read_text()).get('wall_time_s', 0.0) if resume and old.exists() else 0
-    metadata = {'preset': config.name, 'seed': config.seed, 'git_commit': git_commit(),
+    earlier = json.loads(old.read_text()) if resume and old.exists() else {}
+    before = earlier.get('wall_time_s', 0.0)
+    commit = git_commit()
+    metadata = {'preset': config.name, 'seed': config.seed, 'git_commit': commit,
+                # the code a resumed run started with (the commit above resumed it)
+                'git_commit_at_start': earlier.get('git_commit_at_start',
+                                                   earlier.get('git_commit', commit)),
                 'machine': machine(), 'total_steps': config.total_steps,
                 'resumed_from': str(resume) if resume else None,
                 'wall_time_before_s': before, '_t0': time.time()}
     model = build_model(config, out_dir, resume)
     remaining = config.total_steps - model.num_timesteps
     if remaining > 0:
-        model.learn(remaining, callback=callbacks(config, out_dir, metadata, progress),
+        model.learn(remaining,
+                    callback=callbacks(config, out_dir, metadata, progress, on_checkpoint),
                     reset_num_timesteps=resume is None, tb_log_name='ppo')
     final = save_policy(model, out_dir / 'model', config.flight_config(model.num_timesteps))
     write_metadata(out_dir, metadata, model.num_timesteps)
