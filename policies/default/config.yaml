@@ -1,5 +1,5 @@
-name: fast_collision_prevention_lr5e-05
-seed: 0
+name: robust
+seed: 1
 n_envs: 64
 stages:
 - scenarios:
@@ -7,7 +7,7 @@ stages:
   - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 9000000
+  steps: 7500000
   weights:
   - 0.15
   - 0.35
@@ -21,7 +21,7 @@ stages:
   - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 3500000
+  steps: 2500000
   weights:
   - 0.15
   - 0.35
@@ -36,7 +36,7 @@ stages:
   - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 2000000
+  steps: 1500000
   weights:
   - 0.15
   - 0.35
@@ -44,31 +44,29 @@ stages:
   - 0.2
   reward:
     progress_coef: 3.0
-  ppo:
-    learning_rate: 0.0001
+  ppo: null
   velocity_command: null
 - scenarios:
   - 3d
   - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 2000000
+  steps: 1500000
   weights:
   - 0.15
   - 0.35
   - 0.3
   - 0.2
-  reward:
-    progress_coef: 3.0
-  ppo:
-    learning_rate: 0.0001
-  velocity_command: null
+  reward: null
+  ppo: null
+  velocity_command:
+    lookahead: 20.0
 - scenarios:
   - 3d
   - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 2500032
+  steps: 1500000
   weights:
   - 0.15
   - 0.35
@@ -76,8 +74,7 @@ stages:
   - 0.2
   reward:
     progress_coef: 5.0
-  ppo:
-    learning_rate: 0.0001
+  ppo: null
   velocity_command: null
 - scenarios:
   - 3d
@@ -90,8 +87,7 @@ stages:
   - 0.35
   - 0.3
   - 0.2
-  reward:
-    progress_coef: 5.0
+  reward: null
   ppo:
     learning_rate: 5.0e-05
   velocity_command: null
@@ -100,16 +96,14 @@ stages:
   - 3d-offset
   - 3d-obstacles
   - 3d-walls
-  steps: 3000000
+  steps: 2000000
   weights:
   - 0.15
   - 0.35
   - 0.3
   - 0.2
-  reward:
-    progress_coef: 5.0
-  ppo:
-    learning_rate: 5.0e-05
+  reward: null
+  ppo: null
   velocity_command:
     stop_distance: 1.5
     brake: 3.0
@@ -160,12 +154,73 @@ sim:
   velocity_command:
     max_speed: 6.0
     min_speed: 4.0
-    max_course_offset: 3.141592653589793
+    max_course_offset: 1.5707963267948966
     max_elevation_offset: 1.5707963267948966
     max_heading_offset: 1.5707963267948966
-    lookahead: 20.0
+    lookahead: null
     stop_distance: null
     brake: 3.0
+  autopilot:
+    cruise_speed: 5.0
+    velocity_gain: 2.0
+    max_accel: 8.0
+    max_tilt_deg: 40.0
+    attitude_gain: 8.0
+    rate_gain: 25.0
+    max_rate: 6.0
+    lookahead: 3.0
+    velocity_integral: 1.0
+  disturbances:
+    wind:
+      mean_speed:
+      - 0.0
+      - 5.0
+      turbulence:
+      - 1.0
+      - 2.0
+      altitude: 10.0
+    aero:
+      rotor_drag:
+      - 0.45
+      - 0.45
+      - 0.0
+      parasitic_drag:
+      - 0.005
+      - 0.005
+      - 0.01
+    airframe:
+      rotor_time_constant: 0.03
+      mass:
+      - 0.85
+      - 1.15
+      inertia:
+      - 0.85
+      - 1.15
+      arm_length:
+      - 0.95
+      - 1.05
+      thrust:
+      - 0.9
+      - 1.1
+      torque:
+      - 0.9
+      - 1.1
+    estimate:
+      position: 0.05
+      velocity: 0.1
+      attitude: 1.0
+      rate: 0.02
+      position_bias: 0.1
+      velocity_bias: 0.05
+      attitude_bias: 0.5
+      rate_bias: 0.005
+      bias_time: 60.0
+    lidar:
+      range_sigma: 0.03
+      dropout: 0.02
+      spurious: 0.001
+    latency: 0.02
+    name: realistic
   decision_interval: 10
   observe_action: true
   course_blend_speed: 2.0

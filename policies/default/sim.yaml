@@ -44,12 +44,73 @@ rate_command:
 velocity_command:
   max_speed: 6.0
   min_speed: 4.0
-  max_course_offset: 3.141592653589793
+  max_course_offset: 1.5707963267948966
   max_elevation_offset: 1.5707963267948966
   max_heading_offset: 1.5707963267948966
   lookahead: 20.0
   stop_distance: 1.5
   brake: 3.0
+autopilot:
+  cruise_speed: 5.0
+  velocity_gain: 2.0
+  max_accel: 8.0
+  max_tilt_deg: 40.0
+  attitude_gain: 8.0
+  rate_gain: 25.0
+  max_rate: 6.0
+  lookahead: 3.0
+  velocity_integral: 1.0
+disturbances:
+  wind:
+    mean_speed:
+    - 0.0
+    - 0.0
+    turbulence:
+    - 0.0
+    - 0.0
+    altitude: 10.0
+  aero:
+    rotor_drag:
+    - 0.0
+    - 0.0
+    - 0.0
+    parasitic_drag:
+    - 0.0
+    - 0.0
+    - 0.0
+  airframe:
+    rotor_time_constant: 0.0
+    mass:
+    - 1.0
+    - 1.0
+    inertia:
+    - 1.0
+    - 1.0
+    arm_length:
+    - 1.0
+    - 1.0
+    thrust:
+    - 1.0
+    - 1.0
+    torque:
+    - 1.0
+    - 1.0
+  estimate:
+    position: 0.0
+    velocity: 0.0
+    attitude: 0.0
+    rate: 0.0
+    position_bias: 0.0
+    velocity_bias: 0.0
+    attitude_bias: 0.0
+    rate_bias: 0.0
+    bias_time: 60.0
+  lidar:
+    range_sigma: 0.0
+    dropout: 0.0
+    spurious: 0.0
+  latency: 0.0
+  name: ''
 decision_interval: 10
 observe_action: true
 course_blend_speed: 2.0

@@ -29,9 +29,9 @@
 # - the autopilot's collision prevention from 19.5 M (stop_distance 1.5 m, brake 3 m/s^2: the
 #   velocity towards each sphere capped, so the vehicle slides along spheres and stops short
 #   of walls and of the dead end's cup).
-# The shipped policy (policies/default) is the 20.5 M decision of a lineage of runs with these
-# stages, whose first stages ran before the autopilot's heading limit, shipped to fly with
-# course_blend_speed 2.0, which no stage trains with (`scripts/ship_policy.py ... --set
+# The default shipped before robust.yaml's was the 20.5 M decision of a lineage of runs with
+# these stages, whose first stages ran before the autopilot's heading limit, shipped to fly
+# with course_blend_speed 2.0, which no stage trains with (`scripts/ship_policy.py ... --set
 # course_blend_speed=2.0`); a run of this preset retraces that lineage, not its bits.
 name: fast
 seed: 0
