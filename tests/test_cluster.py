@@ -141,6 +141,25 @@ def test_a_random_search_draws_each_field_from_its_distribution(tmp_path):
         assert config.total_steps in (256, 512)
 
 
+def test_asha_stops_the_trials_that_trail(tmp_path):
+    longer = {**TINY, 'stages': [{'scenarios': ['3d'], 'steps': 1024}]}
+    (tmp_path / 'tiny.yaml').write_text(yaml.safe_dump(longer))
+    # One trial at a time: the order the trials reach a rung in, and so what ASHA stops, is
+    # then the same on every run.
+    (tmp_path / 'sweep.yaml').write_text(yaml.safe_dump({
+        'preset': 'tiny.yaml', 'space': {'seed': [0, 1, 2, 3]}, 'max_concurrent': 1,
+        'metric': {'name': 'mean_progress', 'scenarios': ['3d'], 'episodes': 3},
+        'scheduler': {'name': 'asha', 'grace_period': 256, 'reduction_factor': 2}}))
+    assert main(['sweep', str(tmp_path / 'sweep.yaml'), '--out', str(tmp_path / 'out'),
+                 '--quiet']) == 0
+    with (tmp_path / 'out' / 'sweep.csv').open() as f:
+        rows = {r['status']: r for r in csv.DictReader(f)}
+    assert set(rows) == {'done', 'stopped early'}
+    stopped = rows['stopped early']
+    assert int(stopped['steps']) < 1024 <= int(rows['done']['steps'])
+    assert list((Path(stopped['run folder']) / 'checkpoints').glob('step_*.zip'))  # resumable
+
+
 CLUSTER_JOB = """
 set -e
 quad="{python} -m quad_train"
