@@ -73,7 +73,7 @@ def main() -> None:
            args.scenario, '--controller', args.controller, '--seed', str(args.seed),
            '--cluster', '127.0.0.1:6379']
     done = subprocess.run(job, capture_output=True, text=True)
-    if done.returncode == 0:
+    if done.returncode == 0 and done.stdout.strip():
         rows['two-node loopback cluster'] = json.loads(done.stdout.strip().splitlines()[-1])
     else:
         print(f'the loopback cluster did not run: {done.stderr.strip()[-500:]}', file=sys.stderr)

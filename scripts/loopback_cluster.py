@@ -20,13 +20,17 @@ import sys
 import time
 from pathlib import Path
 
-RAY = str(Path(sys.executable).with_name('ray'))
+# The ray command beside this Python (a venv's), else the one on the PATH.
+RAY = (str(Path(sys.executable).with_name('ray'))
+       if Path(sys.executable).with_name('ray').is_file() else shutil.which('ray') or 'ray')
 
 
 def usable() -> str | None:
     """None where this machine can make the namespaces, else why not."""
     if shutil.which('unshare') is None or shutil.which('ip') is None:
         return 'needs unshare (util-linux) and ip (iproute2)'
+    if shutil.which(RAY) is None:
+        return "needs Ray's command line (pip install 'quad_train[ray]')"
     probe = subprocess.run(['unshare', '--net', '--pid', '--fork', '--map-root-user',
                             '--mount-proc', 'true'], capture_output=True, text=True)
     return None if probe.returncode == 0 else f'unshare refused: {probe.stderr.strip()}'

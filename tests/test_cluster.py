@@ -91,6 +91,25 @@ def test_an_unreachable_address_is_a_clear_error_at_once(tmp_path, capsys):
     assert main(['evaluate', '--episodes', '1', '--out', str(tmp_path),
                  '--ray', 'no-port']) == 2
     assert 'a Ray address is HOST:PORT' in capsys.readouterr().err
+    assert main(['evaluate', '--episodes', '1', '--out', str(tmp_path),
+                 '--ray', 'ray://head:10001']) == 2
+    assert 'Ray Client addresses (ray://) are not supported' in capsys.readouterr().err
+    assert main(['evaluate', '--episodes', '1', '--out', str(tmp_path), '--workers', '2']) == 2
+    assert '--workers sizes the local Ray of --ray' in capsys.readouterr().err
+
+
+def test_a_local_ray_listens_on_the_loopback_only(monkeypatch):
+    from quad_train.cluster import connected
+
+    monkeypatch.setenv('RAY_ADDRESS', '127.0.0.1:1')  # a local Ray never joins what it names
+    with connected(None, 1) as ray:
+        assert ray.cluster_resources()['CPU'] == 1
+        sockets = subprocess.run(['ss', '-Hltnp'], capture_output=True, text=True).stdout
+    ray_sockets = [line.split()[3] for line in sockets.splitlines()
+                   if any(name in line for name in ('gcs_server', 'raylet', 'ray::'))]
+    assert ray_sockets, sockets
+    assert all(a.startswith(('127.0.0.1:', '[::ffff:127.0.0.1]:')) for a in ray_sockets), \
+        ray_sockets
 
 
 @pytest.mark.parametrize('change, message', [
@@ -105,6 +124,10 @@ def test_an_unreachable_address_is_a_clear_error_at_once(tmp_path, capsys):
     ({'metric': {'name': 'reward'}}, "metric 'reward': no evaluation produces it"),
     ({'metric': {'scenarios': ['7d']}}, 'unknown scenario'),
     ({'scheduler': {'name': 'hyperband'}}, 'hyperband'),
+    ({'scheduler': {'name': 'asha', 'reduction_factor': 1}}, 'reduction_factor must be > 1'),
+    ({'search': 'random', 'space': {'ppo.learning_rate': {'loguniform': [0, 1e-3]}}},
+     'loguniform needs low > 0'),
+    ({'search': 'random', 'space': {'seed': {'choice': []}}}, 'choice takes a list'),
     ({'colour': 'red'}, "unknown key(s) ['colour']"),
 ])
 def test_a_bad_sweep_fails_before_any_trial(tmp_path, capsys, change, message):
@@ -153,11 +176,11 @@ def test_asha_stops_the_trials_that_trail(tmp_path):
     assert main(['sweep', str(tmp_path / 'sweep.yaml'), '--out', str(tmp_path / 'out'),
                  '--quiet']) == 0
     with (tmp_path / 'out' / 'sweep.csv').open() as f:
-        rows = {r['status']: r for r in csv.DictReader(f)}
-    assert set(rows) == {'done', 'stopped early'}
-    stopped = rows['stopped early']
-    assert int(stopped['steps']) < 1024 <= int(rows['done']['steps'])
-    assert list((Path(stopped['run folder']) / 'checkpoints').glob('step_*.zip'))  # resumable
+        rows = list(csv.DictReader(f))
+    assert sorted((r['status'], r['steps']) for r in rows) == [
+        ('done', '1024'), ('done', '1024'), ('stopped early', '256'), ('stopped early', '256')]
+    for row in rows:  # a stopped trial keeps its run folder: it can be resumed
+        assert list((Path(row['run folder']) / 'checkpoints').glob('step_*.zip'))
 
 
 CLUSTER_JOB = """

@@ -19,6 +19,8 @@ def runner(args: argparse.Namespace):
     from quad_train.evaluate import fly_here
 
     if args.ray is None:
+        if args.workers is not None:
+            raise ValueError('--workers sizes the local Ray of --ray: give --ray too')
         yield fly_here
         return
     from quad_train.cluster import connected
@@ -109,10 +111,18 @@ def _flight_config(args: argparse.Namespace) -> int:
 def _robustness(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from quad_sim.controllers import flight_config_file
+    from quad_sim.core.disturbances import load_profile
+    from quad_sim.core.scenarios import get_scenario
     from quad_train.robustness import robustness
     from quad_train.robustness import table
     from quad_train.robustness import write
 
+    for name in args.scenario:  # a bad name fails before Ray starts
+        get_scenario(name)
+    load_profile(args.profile)
+    for name in args.controller:
+        flight_config_file(name)
     start = time.perf_counter()
     with runner(args) as fly:
         points = robustness(args.controller, args.scenario, args.episodes, args.seed,

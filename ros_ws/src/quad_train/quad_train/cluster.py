@@ -1,10 +1,11 @@
 """Evaluation sharded across a Ray cluster: each job's episodes split among the workers, each
 shard a batched simulator of its own, the shards joined into the job's flight.
 
-Ray is an optional extra (``pip install 'quad_train[ray]'``): nothing else in the project
-imports it. Without an address the jobs run on an embedded Ray on this machine, bound to the
-loopback only; with one (``HOST:PORT`` of a head started with ``ray start --head``) they join
-that cluster, whose workers need only the packages installed: a policy travels as its files.
+Ray is an optional extra (``pip install 'quad_train[ray]'``): nothing but this module and
+:mod:`quad_train.sweep` imports it. Without an address the jobs run on a local Ray on this
+machine, bound to the loopback only; with one (``HOST:PORT`` of a head started with ``ray
+start --head``, this process on a node of that cluster) they join that cluster, whose workers
+need only the packages installed: a policy travels as its files.
 
 A shard flies exactly what the same episodes fly in one process (an episode's noise is keyed by
 its layout, not by its place in a batch), so a sharded evaluation gives the local one's
@@ -47,6 +48,9 @@ def import_ray():
 
 def parse_address(address: str) -> tuple[str, int]:
     """``HOST:PORT`` of a Ray head (its GCS port, 6379 unless ``ray start --port`` said)."""
+    if '://' in address:
+        raise ValueError(f'{address!r}: Ray Client addresses (ray://) are not supported; run '
+                         'on a node of the cluster and give its head as HOST:PORT')
     host, sep, port = address.rpartition(':')
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise ValueError(f"a Ray address is HOST:PORT (the head's `ray start --head --port`), "
@@ -68,31 +72,34 @@ def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
 
 @contextmanager
 def connected(address: str | None = None, workers: int | None = None):
-    """Ray, for the duration: the cluster at ``address``, or an embedded one on this machine
-    with ``workers`` CPUs (default: all of them)."""
+    """Ray, for the duration: the cluster at ``address`` (this process must run on one of its
+    nodes), or a local one on this machine with ``workers`` CPUs (default: all of them)."""
     if workers is not None and workers < 1:
         raise ValueError(f'workers must be >= 1, got {workers}')
     if address:
         check_reachable(address)
-    # Ray's single-machine mode binds every server to 127.0.0.1; it is read when ray (and
-    # each of its helper processes) is imported, and only for this session.
+    # Ray's single-machine mode binds every server to 127.0.0.1. Its helper processes read
+    # it from the environment; this process's Ray read it when first imported, so its flag
+    # is set for the session too (ray may have been imported in either mode before).
     single = {} if address else {'RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER': '0'}
     saved = {k: os.environ.get(k) for k in ('RAY_USAGE_STATS_ENABLED', *single)}
     os.environ.update({'RAY_USAGE_STATS_ENABLED': '0', **single})
     try:
         ray = import_ray()
-        if address:
-            ray.init(address=address, logging_level='WARNING', log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, logging_level='WARNING',
-                     log_to_driver=False)
+        from ray._private import ray_constants
+
+        cluster_mode = ray_constants.ENABLE_RAY_CLUSTER
+        ray_constants.ENABLE_RAY_CLUSTER = bool(address)
         try:
-            if not address and ray.util.get_node_ip_address() != '127.0.0.1':
-                raise RuntimeError('the local Ray would listen beyond the loopback: ray was '
-                                   'imported before quad_train.cluster set it up')
+            if address:
+                ray.init(address=address, logging_level='WARNING', log_to_driver=False)
+            else:  # 'local': never the cluster a RAY_ADDRESS names
+                ray.init(address='local', num_cpus=workers, include_dashboard=False,
+                         logging_level='WARNING', log_to_driver=False)
             yield ray
         finally:
             ray.shutdown()
+            ray_constants.ENABLE_RAY_CLUSTER = cluster_mode
     finally:
         for key, value in saved.items():
             if value is None:
@@ -139,10 +146,10 @@ def shards(episodes: int, count: int) -> list[range]:
     return [range(a, b) for a, b in zip(edges[:-1], edges[1:])]
 
 
-def ray_runner(ray, shards_per_job: int | None = None) -> Runner:
+def ray_runner(ray) -> Runner:
     """A :data:`~quad_train.evaluate.Runner` on the connected cluster: every job split into
-    ``shards_per_job`` shards (default: one per CPU of the cluster), all submitted at once."""
-    per_job = shards_per_job or max(1, int(ray.cluster_resources().get('CPU', 1)))
+    one shard per CPU of the cluster (at block edges), all submitted at once."""
+    per_job = max(1, int(ray.cluster_resources().get('CPU', 1)))
     remote = ray.remote(num_cpus=1)(fly_shard)
 
     def run(jobs: Sequence[Job], progress: bool = False) -> Iterator[Flight]:

@@ -7,8 +7,8 @@ poor ones early. A sweep is a YAML file (docs/cluster.md)::
     samples: 1                    # grid: repeats of the grid; random: trials drawn
     space:                        # TrainConfig fields by dotted path (stages.0.steps too)
       seed: [0, 1]
-      ppo.learning_rate: {loguniform: [1.0e-4, 1.0e-3]}   # random search only
       sim.disturbances: [ideal, realistic]
+      # ppo.learning_rate: {loguniform: [1.0e-4, 1.0e-3]}   # with search: random
     metric: {name: success_rate, scenarios: [3d-obstacles], episodes: 20}
     scheduler: {name: asha, grace_period: 2000000}
 
@@ -101,6 +101,14 @@ class Scheduler:
     reduction_factor: float = 3.0
     """ASHA keeps the best 1 / reduction_factor of the trials at each rung."""
 
+    def __post_init__(self) -> None:
+        if self.grace_period is not None and self.grace_period < 1:
+            raise ValueError(f'scheduler: grace_period must be >= 1 step, got '
+                             f'{self.grace_period}')
+        if not self.reduction_factor > 1:
+            raise ValueError(f'scheduler: reduction_factor must be > 1, got '
+                             f'{self.reduction_factor}')
+
 
 @dataclass(frozen=True)
 class Sweep:
@@ -124,8 +132,19 @@ class Sweep:
         metric no evaluation gives fails here, before any trial starts."""
         file = Path(file)
         data = load_yaml(file)
-        if isinstance(data.get('preset'), str) and Path(data['preset']).suffix:
-            data['preset'] = str((file.parent / data['preset']).resolve())
+
+        def beside(name: Any) -> Any:  # a file named relative to the sweep file
+            if isinstance(name, str) and Path(name).suffix:
+                return str((file.parent / name).resolve())
+            return name
+
+        data['preset'] = beside(data.get('preset'))
+        metric = data.get('metric')
+        if isinstance(metric, dict):
+            metric = {**metric, 'profile': beside(metric.get('profile'))}
+            if isinstance(metric.get('scenarios'), list):
+                metric['scenarios'] = [beside(s) for s in metric['scenarios']]
+            data['metric'] = metric
         sweep = from_mapping(cls, data, str(file))
         sweep.check(str(file))
         return sweep
@@ -156,9 +175,13 @@ class Sweep:
                                  'search: random (a grid takes lists of values)')
             kind, args = next(iter(values.items()))
             if kind == 'choice':
+                if not (isinstance(args, list) and args):
+                    raise ValueError(f'{where}: space {path}: choice takes a list of values')
                 return list(args)
             if not (isinstance(args, list) and len(args) == 2 and args[0] < args[1]):
                 raise ValueError(f'{where}: space {path}: {kind} takes [low, high], low < high')
+            if kind == 'loguniform' and not args[0] > 0:
+                raise ValueError(f'{where}: space {path}: loguniform needs low > 0')
             return [args[0], args[1] - 1] if kind == 'randint' else list(args)
         raise ValueError(f'{where}: space {path}: give a list of values or one of '
                          f'{{{", ".join(DISTRIBUTIONS)}: ...}}, got {values!r}')
@@ -208,14 +231,15 @@ def read_evaluations(run: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in file.read_text().splitlines() if line.strip()]
 
 
-def _trial(params: dict[str, Any], sweep: Sweep, out: Path) -> None:
+def _trial(params: dict[str, Any], sweep: Sweep, base: dict[str, Any], out: Path) -> None:
     """One trial, in a Tune worker: a run folder trained (or resumed from its last
-    checkpoint) with the metric measured and reported at every checkpoint."""
+    checkpoint) with the metric measured and reported at every checkpoint. ``base`` is the
+    base run's config as the driver read it."""
     from ray import tune
 
     from quad_train.train import train
 
-    config = trial_config(sweep.base(), params, 'trial')
+    config = trial_config(base, params, 'trial')
     run = out / tune.get_context().get_trial_name()
     run.mkdir(parents=True, exist_ok=True)
     world = (config.sim.disturbances if sweep.metric.profile is None
@@ -248,15 +272,16 @@ def run_sweep(sweep: Sweep, source: Path, out: Path, address: str | None = None,
     if copy_of.is_file() and load_yaml(copy_of) != load_yaml(source):
         raise ValueError(f'{out} holds another sweep ({copy_of} differs from {source}): give '
                          'a new --out, or the same sweep file to go on with it')
-    out.mkdir(parents=True, exist_ok=True)
-    copy_of.write_text(source.read_text())
     from quad_train.cluster import connected
 
     with connected(address):
         from ray import tune
 
-        trainable = tune.with_resources(tune.with_parameters(_trial, sweep=sweep, out=out),
-                                        {'cpu': sweep.cpus_per_trial})
+        out.mkdir(parents=True, exist_ok=True)
+        copy_of.write_text(source.read_text())
+        trainable = tune.with_resources(
+            tune.with_parameters(_trial, sweep=sweep, base=sweep.base(), out=out),
+            {'cpu': sweep.cpus_per_trial})
         state = out / 'tune'
         if tune.Tuner.can_restore(state):
             print(f'going on with the sweep in {out}', file=sys.stderr)
