@@ -219,8 +219,13 @@ def trial_config(base: dict[str, Any], params: dict[str, Any], where: str) -> Tr
     return from_mapping(TrainConfig, data, where)
 
 
+def checkpoint_steps(file: Path) -> int:
+    """The steps of a checkpoint ``step_N.zip``."""
+    return int(file.stem.removeprefix('step_'))
+
+
 def latest_checkpoint(run: Path) -> Path | None:
-    files = sorted((run / 'checkpoints').glob('step_*.zip'), key=lambda f: int(f.stem[5:]))
+    files = sorted((run / 'checkpoints').glob('step_*.zip'), key=checkpoint_steps)
     return files[-1] if files else None
 
 
@@ -254,8 +259,8 @@ def _trial(params: dict[str, Any], sweep: Sweep, base: dict[str, Any], out: Path
         tune.report(record)
 
     resume = latest_checkpoint(run)
-    if resume is not None and int(resume.stem[5:]) not in done:
-        on_checkpoint(resume, int(resume.stem[5:]))  # stopped before it was evaluated
+    if resume is not None and checkpoint_steps(resume) not in done:
+        on_checkpoint(resume, checkpoint_steps(resume))  # stopped before it was evaluated
     final = run / 'model.zip'
     if not final.is_file():
         final = train(config, run, resume, progress=False, on_checkpoint=on_checkpoint)
@@ -274,13 +279,14 @@ def run_sweep(sweep: Sweep, source: Path, out: Path, address: str | None = None,
                          'a new --out, or the same sweep file to go on with it')
     from quad_train.cluster import connected
 
+    base = sweep.base()  # read once, here: the trials and the table get its values
     with connected(address):
         from ray import tune
 
         out.mkdir(parents=True, exist_ok=True)
         copy_of.write_text(source.read_text())
         trainable = tune.with_resources(
-            tune.with_parameters(_trial, sweep=sweep, base=sweep.base(), out=out),
+            tune.with_parameters(_trial, sweep=sweep, base=base, out=out),
             {'cpu': sweep.cpus_per_trial})
         state = out / 'tune'
         if tune.Tuner.can_restore(state):
@@ -293,7 +299,7 @@ def run_sweep(sweep: Sweep, source: Path, out: Path, address: str | None = None,
                                run_config=tune.RunConfig(name='tune', storage_path=str(out),
                                                          verbose=1 if progress else 0))
         grid = tuner.fit()
-        rows = [_row(sweep, out, result) for result in grid]
+        rows = [_row(sweep, base, out, result) for result in grid]
     return write(sweep, rows, out)
 
 
@@ -321,11 +327,11 @@ def _trial_name(trial) -> str:
     return f'trial_{trial.trial_id.rsplit("_", 1)[-1]}'
 
 
-def _row(sweep: Sweep, out: Path, result) -> dict[str, Any]:
+def _row(sweep: Sweep, base: dict[str, Any], out: Path, result) -> dict[str, Any]:
     run = Path(result.path).name
     params = {path: result.config.get(path) for path in sweep.space}
     evaluations = read_evaluations(out / run)
-    total = trial_config(sweep.base(), params, run).total_steps
+    total = trial_config(base, params, run).total_steps
     steps = evaluations[-1]['steps'] if evaluations else 0
     name = sweep.metric.name
     values = [e[name] for e in evaluations if e.get(name) is not None
