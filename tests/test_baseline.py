@@ -12,6 +12,7 @@ from quad_sim.core.autopilot import Autopilot
 from quad_sim.core.autopilot import mix
 from quad_sim.core.baseline import BaselineController
 from quad_sim.core.collision_prevention import cap_velocity
+from quad_sim.core.collision_prevention import guide_velocity
 from quad_sim.core.config import SimConfig
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.lidar import LidarConfig
@@ -251,8 +252,35 @@ def test_collision_prevention_caps_only_the_speed_towards_a_return():
     assert v == pytest.approx([4.0, 3.0, 0.0])
 
 
+def test_collision_prevention_guide_turns_a_capped_command_to_the_fastest_direction():
+    # The return of the test above, 3 m ahead, with the vehicle sent at 4 m/s straight at it:
+    # capped, 1.732 m/s are left. Turned 30 deg to a side (PX4's CP_GUIDE_ANG default), the
+    # command is (3.464, +-2, 0), capped to (1.732, +-2, 0): 2.646 m/s, the most of any
+    # direction tried (15 deg keeps 2.018 m/s, and every 30 deg one ties); the first side tried
+    # (east, +y, of a command north) wins the tie.
+    returns, hit = np.array([[3.0, 0, 0]]), np.array([True])
+    v = np.array([4.0, 0.0, 0.0])
+    guide_velocity(np.zeros(3), v, returns, hit, 1.0, 1.5, 3.0, np.radians(30.0))
+    assert v == pytest.approx([np.sqrt(3.0), 2.0, 0.0])
+    for wanted, guide in (([4.0, 0.0, 0.0], 0.0),     # no guide: the cap alone
+                          ([4.0, 3.0, 0.0], np.radians(30.0)),
+                          ([-4.0, 3.0, 0.0], np.radians(30.0))):  # not capped: not turned
+        guided, capped = np.array(wanted), np.array(wanted)
+        guide_velocity(np.zeros(3), guided, returns, hit, 1.0, 1.5, 3.0, guide)
+        cap_velocity(np.zeros(3), capped, returns, hit, 1.0, 1.5, 3.0)
+        if guide > 0.0 and wanted[0] > 0.0:
+            # (4, 3) is capped to (1.732, 3): 3.464 m/s; turned 30 deg further east,
+            # 5 (cos 66.9, sin 66.9) deg = (1.962, 4.599) is capped to (1.732, 4.599): 4.914.
+            east = 5.0 * np.sin(np.arctan2(3.0, 4.0) + np.radians(30.0))
+            assert guided == pytest.approx([np.sqrt(3.0), east, 0.0])
+        else:
+            assert guided == pytest.approx(capped)
+
+
 def test_collision_prevention_rejects_bad_values():
     with pytest.raises(ValueError, match='stop_distance must be >= 0'):
         VelocityCommand(stop_distance=-1.0)
     with pytest.raises(ValueError, match='brake must be > 0'):
         VelocityCommand(brake=0.0)
+    with pytest.raises(ValueError, match='guide_angle_deg must be in'):
+        VelocityCommand(guide_angle_deg=120.0)

@@ -96,3 +96,22 @@ def test_a_policy_refuses_a_config_with_another_lidar_or_vehicle():
                           (dict(lookaheads=(1.0, 3.0, 6.0)), 'lookaheads')):
         with pytest.raises(ValueError, match=f'was trained with {field}'):
             load_controller(policy, replace(own, **change))
+
+
+def test_a_policy_flies_with_its_collision_prevention_changed_not_its_actions():
+    # Collision prevention is the autopilot's layer under the actions: off, or with another
+    # guide, the actions mean what they meant; another speed band they do not.
+    from dataclasses import replace
+    from pathlib import Path
+
+    from quad_sim.controllers import load_controller
+
+    policy = Path(__file__).resolve().parents[1] / 'policies' / 'default'
+    _, own = load_controller(policy)
+    command = own.velocity_command
+    for other in (replace(command, stop_distance=None),
+                  replace(command, guide_angle_deg=30.0, brake=2.0)):
+        assert load_controller(policy, replace(own, velocity_command=other))[1] \
+            .velocity_command == other
+    with pytest.raises(ValueError, match='was trained with velocity_command'):
+        load_controller(policy, replace(own, velocity_command=replace(command, max_speed=7.0)))

@@ -46,11 +46,16 @@ def check_flies(name: str, trained: SimConfig, config: SimConfig) -> None:
     """Raises ValueError where ``config`` gives a policy trained with ``trained`` actions or
     observations that mean something else: another action space or its scaling, decision
     interval, observed action, course blend, look-aheads, LIDAR grid or vehicle (whose mass
-    scales a rate command's collective)."""
+    scales a rate command's collective). Collision prevention may differ: it is the
+    autopilot's, under the actions (a policy may fly with it off, or with another guide)."""
+    def meaning(c: SimConfig, field: str):
+        value = getattr(c, field)
+        return value.without_prevention() if field == 'velocity_command' else value
+
     scaling = {'velocity_command', 'rate_command'} & {trained.action}
     for field in ('action', 'decision_interval', 'observe_action', 'course_blend_speed',
                   'lookaheads', 'lidar', 'params', *sorted(scaling)):
-        if getattr(trained, field) != getattr(config, field):
+        if meaning(trained, field) != meaning(config, field):
             raise ValueError(
                 f'controller {name} was trained with {field} {getattr(trained, field)!r} but '
                 f'the config says {getattr(config, field)!r}: give no config (it flies its '

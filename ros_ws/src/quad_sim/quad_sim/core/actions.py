@@ -13,6 +13,7 @@ This module only decodes actions; :mod:`quad_sim.core.autopilot` flies them.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from dataclasses import replace
 
 import numpy as np
 
@@ -139,12 +140,19 @@ class VelocityCommand:
     brake: float = 3.0
     """The deceleration that cap plans for, m/s² (below the velocity loop's limit, which also
     has to absorb its lag)."""
+    guide_angle_deg: float = 0.0
+    """How far collision prevention may turn a command it caps, deg (PX4's ``CP_GUIDE_ANG``,
+    :func:`~quad_sim.core.collision_prevention.guide_velocity`): to the direction within it
+    that keeps the most speed, so that a vehicle sent head on into a sphere goes round it
+    rather than waiting in front of it. 0: never turned."""
 
     def __post_init__(self) -> None:
         if self.stop_distance is not None and not self.stop_distance >= 0:
             raise ValueError(f'stop_distance must be >= 0 (or None), got {self.stop_distance}')
         if not self.brake > 0:
             raise ValueError(f'brake must be > 0, got {self.brake}')
+        if not 0 <= self.guide_angle_deg <= 90:
+            raise ValueError(f'guide_angle_deg must be in [0, 90], got {self.guide_angle_deg}')
         for name in ('max_speed', 'min_speed', 'max_course_offset', 'max_elevation_offset',
                      'max_heading_offset'):
             if not getattr(self, name) >= 0:
@@ -153,6 +161,12 @@ class VelocityCommand:
             raise ValueError(f'lookahead must be > 0 (or None), got {self.lookahead}')
         if self.min_speed > self.max_speed:
             raise ValueError(f'min_speed {self.min_speed} is above max_speed {self.max_speed}')
+
+    def without_prevention(self) -> VelocityCommand:
+        """This command with collision prevention off: what its actions mean, which the
+        prevention, a layer of the autopilot under them, does not change."""
+        return replace(self, stop_distance=None, brake=VelocityCommand.brake,
+                       guide_angle_deg=VelocityCommand.guide_angle_deg)
 
     def speed(self, a: np.ndarray) -> np.ndarray:
         """The speed asked for by a[0] values in [-1, 1], m/s."""

@@ -28,7 +28,7 @@ from quad_sim.core.actions import RateCommand
 from quad_sim.core.actions import VelocityCommand
 from quad_sim.core.actions import action_to_forces
 from quad_sim.core.actions import checked_actions
-from quad_sim.core.collision_prevention import cap_velocity
+from quad_sim.core.collision_prevention import guide_velocity
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.guidance import checked_blend_speed
 from quad_sim.core.guidance import ssa_scalar
@@ -122,6 +122,8 @@ class _Loop(NamedTuple):
     """Collision prevention's planned deceleration, m/s²."""
     safety_radius: float
     """Collision prevention's margin from each return, m."""
+    guide_angle: float
+    """How far collision prevention may turn a command, rad."""
     integral_gain: float
     """The velocity loop's integral gain, 1/s²."""
     integral_limit: float
@@ -163,7 +165,8 @@ class Autopilot:
         self._loop = _Loop(gains.lookahead, self.course_blend_speed, gains.velocity_gain,
                            gains.max_accel, np.tan(np.radians(gains.max_tilt_deg)),
                            gains.attitude_gain, gains.max_rate, params.mass, params.gravity,
-                           velocity_command.brake, safety_radius, gains.velocity_integral,
+                           velocity_command.brake, safety_radius,
+                           np.radians(velocity_command.guide_angle_deg), gains.velocity_integral,
                            0.5 * gains.max_accel, params.step_size)
 
     @classmethod
@@ -262,9 +265,9 @@ def _fly_rows(nav, index, loop, lookahead, speed, offsets, positions, returns, h
     the offsets; the velocity loop, acceleration- and tilt-limited; the geometric attitude
     error ``e_R = ½ vee(R_dᵀ R - Rᵀ R_d)`` (Lee et al. 2010) of the attitude that gives that
     force facing the heading. Scalar code: NumPy's matrix products need SciPy in Numba. With
-    ``stop_distance`` >= 0, the velocity towards the LIDAR's returns is capped
-    (:func:`~quad_sim.core.collision_prevention.cap_velocity`); with an integral gain, the
-    velocity loop's ``integral`` (N, 3) advances."""
+    ``stop_distance`` >= 0, the velocity towards the LIDAR's returns is capped, and turned
+    where it is (:func:`~quad_sim.core.collision_prevention.guide_velocity`); with an
+    integral gain, the velocity loop's ``integral`` (N, 3) advances."""
     rot = np.empty((3, 3))
     desired = np.empty((3, 3))
     v = np.empty(3)
@@ -297,8 +300,8 @@ def _fly_rows(nav, index, loop, lookahead, speed, offsets, positions, returns, h
         wanted[1] = speed[n] * np.cos(ups) * np.sin(chi)
         wanted[2] = -speed[n] * np.sin(ups)
         if stop_distance >= 0.0:
-            cap_velocity(positions[n], wanted, returns[n], hit[n], loop.safety_radius,
-                         stop_distance, loop.brake)
+            guide_velocity(positions[n], wanted, returns[n], hit[n], loop.safety_radius,
+                           stop_distance, loop.brake, loop.guide_angle)
         for i in range(3):
             error = wanted[i] - v[i]
             force[i] = loop.velocity_gain * error

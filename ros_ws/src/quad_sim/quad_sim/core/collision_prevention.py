@@ -7,6 +7,12 @@ component towards each return is capped at ``sqrt(2 brake (gap - stop_distance))
 the distance to the return less the safety radius. What flies across the returns stays, so
 the vehicle slides along a surface and stops short of one head on. It is on where
 ``velocity_command.stop_distance`` is set (:class:`~quad_sim.core.actions.VelocityCommand`).
+
+Head on, nothing flies across, and the vehicle waits in front of the obstacle for as long as
+it is asked to fly into it. As PX4's ``CP_GUIDE_ANG`` does, the autopilot may then turn the
+commanded direction by up to ``velocity_command.guide_angle_deg``
+(:func:`guide_velocity`): to the direction, of those it tries on two cones round the command,
+whose capped velocity keeps the most speed.
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 
 @numba.njit(cache=True)
@@ -38,3 +45,48 @@ def cap_velocity(position, wanted, returns, hit, safety_radius, stop_distance, b
             wanted[0] -= excess * dx
             wanted[1] -= excess * dy
             wanted[2] -= excess * dz
+
+
+GUIDE_DIRECTIONS = (0.0, 1.0, 0.5, 1.5, 0.25, 1.25, 0.75, 1.75)
+"""Where the guide tries a turned command on each of its two cones (at half and all of its
+angle), as angles round the command, in units of pi, from the horizontal: to either side
+first, then above and below, then between."""
+
+
+@numba.njit(cache=True)
+def guide_velocity(position, wanted, returns, hit, safety_radius, stop_distance, brake,
+                   guide_angle):
+    """:func:`cap_velocity`, in place, of ``wanted`` (3,) turned by at most ``guide_angle``
+    (rad): of the command and the directions :data:`GUIDE_DIRECTIONS` on each of the cones of
+    half and all of that angle round it, the one whose capped velocity is the fastest; the
+    first tried of those that tie. A command the cap leaves
+    as it was is not turned."""
+    w0, w1, w2 = wanted[0], wanted[1], wanted[2]
+    speed = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    cap_velocity(position, wanted, returns, hit, safety_radius, stop_distance, brake)
+    kept = math.sqrt(wanted[0] ** 2 + wanted[1] ** 2 + wanted[2] ** 2)
+    if guide_angle <= 0.0 or speed <= 0.0 or kept >= speed * (1.0 - 1e-9):
+        return
+    d = np.array([w0, w1, w2]) / speed
+    # Two unit vectors across d: one horizontal, one in d's vertical plane.
+    horizontal = math.hypot(d[0], d[1])
+    if horizontal > 1e-6:
+        side = np.array([-d[1] / horizontal, d[0] / horizontal, 0.0])
+    else:  # straight up or down
+        side = np.array([0.0, 1.0, 0.0])
+    normal = np.array([d[1] * side[2] - d[2] * side[1], d[2] * side[0] - d[0] * side[2],
+                       d[0] * side[1] - d[1] * side[0]])
+    best = wanted.copy()
+    trial = np.empty(3)
+    for ring in (0.5 * guide_angle, guide_angle):
+        c, s = math.cos(ring), math.sin(ring)
+        for turn in GUIDE_DIRECTIONS:
+            a, b = math.cos(math.pi * turn), math.sin(math.pi * turn)
+            for i in range(3):
+                trial[i] = speed * (c * d[i] + s * (a * side[i] + b * normal[i]))
+            cap_velocity(position, trial, returns, hit, safety_radius, stop_distance, brake)
+            size = math.sqrt(trial[0] ** 2 + trial[1] ** 2 + trial[2] ** 2)
+            if size > kept * (1.0 + 1e-9):
+                kept = size
+                best[:] = trial
+    wanted[:] = best
