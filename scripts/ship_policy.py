@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import shutil
 import time
 from pathlib import Path
@@ -262,7 +263,9 @@ Wilson intervals on the rates. `quad_train robustness --controller baseline {out
     machine = metadata[-1]['machine']
     fly = 'default' if args.name == 'default' else f'policies/{args.name}'
     unit = 'steps' if interval == 1 else 'decisions'
-    flown = ', '.join(f'`{k}: {v}`' for k, v in changes.items())
+    # '{field: value}' in YAML's flow style, less its braces
+    flown = ', '.join(f'`{yaml.safe_dump({k: v}, default_flow_style=True).strip()[1:-1]}`'
+                      for k, v in changes.items())
     preset = args.preset or f"{run_config['name']}.yaml"
     has_preset = (PRESETS / preset).is_file()
     # the curriculum that trains it again: the preset file's, else the run's own
@@ -285,7 +288,7 @@ Wilson intervals on the rates. `quad_train robustness --controller baseline {out
                     'have: ship a retrained one with `python scripts/ship_policy.py '
                     f'<run>/model.zip --name {args.name} '
                     + (f'--preset {preset} ' if has_preset else '')
-                    + ' '.join(f'--set {item}' for item in args.set) + '`.')
+                    + ' '.join(f'--set {shlex.quote(item)}' for item in args.set) + '`.')
     source = 'the preset' if has_preset else 'its config'
     if len(runs) > 1 or args.prior_hours:
         chain = ' → '.join(f'`{r}`' for r in runs)
