@@ -8,7 +8,7 @@ SOURCES := $(shell find ros_ws/src -path '*/build' -prune -o \( -name '*.py' -o 
 # DDS discovery stays on this machine for everything make starts.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: demo evaluate test bench lint clean
+.PHONY: demo evaluate test bench lint clean clean-cache
 
 $(VENV)/.deps: requirements.txt
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -52,3 +52,8 @@ lint: $(VENV)/.deps
 
 clean:
 	rm -rf $(VENV) runs build install log ros_ws/src/*/build ros_ws/src/*/*.egg-info
+
+# Numba's on-disk caches (a cached function is not recompiled when a callee in another file
+# changes).
+clean-cache:
+	find ros_ws/src $(wildcard $(VENV)/lib) -name '*.nbi' -delete -o -name '*.nbc' -delete

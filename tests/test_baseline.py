@@ -234,6 +234,13 @@ def test_collision_prevention_takes_the_vehicle_round_a_sphere_head_on():
     assert EndReason.COLLISION not in reasons
     assert 0.0 < gaps.min() <= 1.5
     assert sim.x[0, 0] > 66.0
+    # Turned by the guide where the cap slows it, it keeps more speed round the sphere and
+    # further from it: further along the path in the same 30 s.
+    guided, reasons, guided_gaps = _straight_at_a_sphere(
+        replace(fast, stop_distance=1.5, guide_angle_deg=30.0), [1.0, 0, 0, 0], 30.0)
+    assert EndReason.COLLISION not in reasons
+    assert guided_gaps.min() > gaps.min()
+    assert guided.x[0, 0] > sim.x[0, 0] + 5.0
 
 
 def test_collision_prevention_caps_only_the_speed_towards_a_return():
@@ -252,12 +259,12 @@ def test_collision_prevention_caps_only_the_speed_towards_a_return():
     assert v == pytest.approx([4.0, 3.0, 0.0])
 
 
-def test_collision_prevention_guide_turns_a_capped_command_to_the_fastest_direction():
+def test_collision_prevention_guide_turns_a_capped_command_where_it_keeps_its_speed():
     # The return of the test above, 3 m ahead, with the vehicle sent at 4 m/s straight at it:
     # capped, 1.732 m/s are left. Turned 30 deg to a side (PX4's CP_GUIDE_ANG default), the
-    # command is (3.464, +-2, 0), capped to (1.732, +-2, 0): 2.646 m/s, the most of any
-    # direction tried (15 deg keeps 2.018 m/s, and every 30 deg one ties); the first side tried
-    # (east, +y, of a command north) wins the tie.
+    # command is (3.464, +-2, 0), capped to (1.732, +-2, 0): 2.646 m/s, times cos 30 deg
+    # 2.291, the most of any direction tried (15 deg: 2.018 m/s, 1.949; every 30 deg one
+    # ties); the first side tried (east, +y, of a command north) wins the tie.
     returns, hit = np.array([[3.0, 0, 0]]), np.array([True])
     v = np.array([4.0, 0.0, 0.0])
     guide_velocity(np.zeros(3), v, returns, hit, 1.0, 1.5, 3.0, np.radians(30.0))
@@ -270,11 +277,28 @@ def test_collision_prevention_guide_turns_a_capped_command_to_the_fastest_direct
         cap_velocity(np.zeros(3), capped, returns, hit, 1.0, 1.5, 3.0)
         if guide > 0.0 and wanted[0] > 0.0:
             # (4, 3) is capped to (1.732, 3): 3.464 m/s; turned 30 deg further east,
-            # 5 (cos 66.9, sin 66.9) deg = (1.962, 4.599) is capped to (1.732, 4.599): 4.914.
+            # 5 (cos 66.9, sin 66.9) deg = (1.964, 4.598) is capped to (1.732, 4.598): 4.914,
+            # times cos 30 deg 4.256 (15 deg: (1.732, 3.933), 4.298, times cos 15 deg 4.151).
             east = 5.0 * np.sin(np.arctan2(3.0, 4.0) + np.radians(30.0))
             assert guided == pytest.approx([np.sqrt(3.0), east, 0.0])
         else:
             assert guided == pytest.approx(capped)
+
+
+def test_collision_prevention_guide_does_not_turn_for_a_cap_that_takes_little():
+    # A return 45 deg off a 4 m/s command, 2.7 m/s allowed towards it (gap 1.215 m beyond the
+    # stop distance): the cap takes 0.128 m/s off along it and keeps 3.910 m/s, nearly all of
+    # it along the command. Turned 15 deg away, the command is not capped (2.0 m/s towards
+    # it) but keeps only 4 cos 15 = 3.864 m/s along the command: not worth the turn.
+    distance = 1.0 + 1.5 + 2.7 ** 2 / 6.0
+    returns = np.array([[distance * np.cos(np.pi / 4), distance * np.sin(np.pi / 4), 0.0]])
+    hit = np.array([True])
+    guided, capped = np.array([4.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
+    guide_velocity(np.zeros(3), guided, returns, hit, 1.0, 1.5, 3.0, np.radians(30.0))
+    cap_velocity(np.zeros(3), capped, returns, hit, 1.0, 1.5, 3.0)
+    excess = 4.0 * np.cos(np.pi / 4) - 2.7
+    assert capped == pytest.approx([4.0 - excess / np.sqrt(2), -excess / np.sqrt(2), 0.0])
+    assert guided == pytest.approx(capped)
 
 
 def test_collision_prevention_rejects_bad_values():

@@ -110,8 +110,9 @@ def test_a_policy_flies_with_its_collision_prevention_changed_not_its_actions():
     _, own = load_controller(policy)
     command = own.velocity_command
     for other in (replace(command, stop_distance=None),
-                  replace(command, guide_angle_deg=30.0, brake=2.0)):
+                  replace(command, guide_angle_deg=45.0, brake=2.0)):
         assert load_controller(policy, replace(own, velocity_command=other))[1] \
             .velocity_command == other
-    with pytest.raises(ValueError, match='was trained with velocity_command'):
+    with pytest.raises(ValueError, match=r'was trained with velocity_command.*'
+                                         r'\(velocity_command.max_speed: 6.0 against 7.0\)'):
         load_controller(policy, replace(own, velocity_command=replace(command, max_speed=7.0)))

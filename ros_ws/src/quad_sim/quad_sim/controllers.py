@@ -9,6 +9,7 @@ here, so ``--controller default`` is all any of them needs.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Protocol
 
@@ -55,11 +56,18 @@ def check_flies(name: str, trained: SimConfig, config: SimConfig) -> None:
     scaling = {'velocity_command', 'rate_command'} & {trained.action}
     for field in ('action', 'decision_interval', 'observe_action', 'course_blend_speed',
                   'lookaheads', 'lidar', 'params', *sorted(scaling)):
-        if meaning(trained, field) != meaning(config, field):
+        ours, theirs = meaning(trained, field), meaning(config, field)
+        if ours != theirs:
+            where = ''
+            if dataclasses.is_dataclass(ours):
+                where = ' (' + ', '.join(
+                    f'{field}.{f.name}: {getattr(ours, f.name)!r} against '
+                    f'{getattr(theirs, f.name)!r}' for f in dataclasses.fields(ours)
+                    if not np.array_equal(getattr(ours, f.name), getattr(theirs, f.name))) + ')'
             raise ValueError(
                 f'controller {name} was trained with {field} {getattr(trained, field)!r} but '
-                f'the config says {getattr(config, field)!r}: give no config (it flies its '
-                'own flight config) or one with the same value')
+                f'the config says {getattr(config, field)!r}{where}: give no config (it flies '
+                'its own flight config) or one with the same value')
 
 
 def load_controller(

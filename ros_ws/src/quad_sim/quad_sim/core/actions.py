@@ -141,10 +141,11 @@ class VelocityCommand:
     """The deceleration that cap plans for, m/s² (below the velocity loop's limit, which also
     has to absorb its lag)."""
     guide_angle_deg: float = 0.0
-    """How far collision prevention may turn a command it caps, deg (PX4's ``CP_GUIDE_ANG``,
-    :func:`~quad_sim.core.collision_prevention.guide_velocity`): to the direction within it
-    that keeps the most speed, so that a vehicle sent head on into a sphere goes round it
-    rather than waiting in front of it. 0: never turned."""
+    """How far collision prevention may turn a command it caps, deg (after PX4's
+    ``CP_GUIDE_ANG``; :func:`~quad_sim.core.collision_prevention.guide_velocity`): to the
+    direction, of those it tries, that keeps the most speed along the way it was turned, so
+    that a vehicle sent head on into a sphere goes round it rather than waiting in front of
+    it. 0: never turned; it acts only where ``stop_distance`` is set."""
 
     def __post_init__(self) -> None:
         if self.stop_distance is not None and not self.stop_distance >= 0:

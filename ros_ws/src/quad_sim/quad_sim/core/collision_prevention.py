@@ -9,10 +9,10 @@ the vehicle slides along a surface and stops short of one head on. It is on wher
 ``velocity_command.stop_distance`` is set (:class:`~quad_sim.core.actions.VelocityCommand`).
 
 Head on, nothing flies across, and the vehicle waits in front of the obstacle for as long as
-it is asked to fly into it. As PX4's ``CP_GUIDE_ANG`` does, the autopilot may then turn the
-commanded direction by up to ``velocity_command.guide_angle_deg``
+it is asked to fly into it. As PX4's ``CP_GUIDE_ANG`` lets its prevention do, the autopilot
+may then turn the commanded direction by up to ``velocity_command.guide_angle_deg``
 (:func:`guide_velocity`): to the direction, of those it tries on two cones round the command,
-whose capped velocity keeps the most speed.
+whose capped velocity keeps the most speed along the way it was turned, ``|v| cos(turn)``.
 """
 
 from __future__ import annotations
@@ -49,8 +49,8 @@ def cap_velocity(position, wanted, returns, hit, safety_radius, stop_distance, b
 
 GUIDE_DIRECTIONS = (0.0, 1.0, 0.5, 1.5, 0.25, 1.25, 0.75, 1.75)
 """Where the guide tries a turned command on each of its two cones (at half and all of its
-angle), as angles round the command, in units of pi, from the horizontal: to either side
-first, then above and below, then between."""
+angle), as angles round the command, in units of pi, from its horizontal: to either side
+first, then either way across in the command's vertical plane, then between."""
 
 
 @numba.njit(cache=True)
@@ -58,13 +58,15 @@ def guide_velocity(position, wanted, returns, hit, safety_radius, stop_distance,
                    guide_angle):
     """:func:`cap_velocity`, in place, of ``wanted`` (3,) turned by at most ``guide_angle``
     (rad): of the command and the directions :data:`GUIDE_DIRECTIONS` on each of the cones of
-    half and all of that angle round it, the one whose capped velocity is the fastest; the
-    first tried of those that tie. A command the cap leaves
-    as it was is not turned."""
+    half and all of that angle round it, the one whose capped speed times the cosine of its
+    turn is the largest (a turn costs what it takes off the speed along the command, so a
+    cap that takes little is not worth one); the first tried of those that tie. A command
+    the cap leaves as it was is not turned."""
     w0, w1, w2 = wanted[0], wanted[1], wanted[2]
     speed = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
     cap_velocity(position, wanted, returns, hit, safety_radius, stop_distance, brake)
     kept = math.sqrt(wanted[0] ** 2 + wanted[1] ** 2 + wanted[2] ** 2)
+    # Relative margins: a cap that barely acts, or a tie, must not turn on a rounding.
     if guide_angle <= 0.0 or speed <= 0.0 or kept >= speed * (1.0 - 1e-9):
         return
     d = np.array([w0, w1, w2]) / speed
@@ -85,8 +87,8 @@ def guide_velocity(position, wanted, returns, hit, safety_radius, stop_distance,
             for i in range(3):
                 trial[i] = speed * (c * d[i] + s * (a * side[i] + b * normal[i]))
             cap_velocity(position, trial, returns, hit, safety_radius, stop_distance, brake)
-            size = math.sqrt(trial[0] ** 2 + trial[1] ** 2 + trial[2] ** 2)
-            if size > kept * (1.0 + 1e-9):
-                kept = size
+            score = c * math.sqrt(trial[0] ** 2 + trial[1] ** 2 + trial[2] ** 2)
+            if score > kept * (1.0 + 1e-9):
+                kept = score
                 best[:] = trial
     wanted[:] = best
