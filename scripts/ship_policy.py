@@ -181,7 +181,8 @@ def main() -> None:
                         help="the card's first paragraph (default: one made from the config)")
     parser.add_argument('--limit', action='append', default=[],
                         help='a line for the limits section of the card (repeatable)')
-    parser.add_argument('--set', nargs='+', default=[], metavar='FIELD=VALUE',
+    parser.add_argument('--set', nargs='+', action='extend', default=[],
+                        metavar='FIELD=VALUE',
                         help='SimConfig fields to fly with that the training did not have')
     parser.add_argument('--profiles', nargs='+', default=['ideal', 'realistic'],
                         help='the worlds to evaluate in (default: ideal realistic)')
@@ -264,8 +265,9 @@ Wilson intervals on the rates. `quad_train robustness --controller baseline {out
     fly = 'default' if args.name == 'default' else f'policies/{args.name}'
     unit = 'steps' if interval == 1 else 'decisions'
     # '{field: value}' in YAML's flow style, less its braces
-    flown = ', '.join(f'`{yaml.safe_dump({k: v}, default_flow_style=True).strip()[1:-1]}`'
-                      for k, v in changes.items())
+    flown = ', '.join(
+        f'`{yaml.safe_dump({k: v}, default_flow_style=True, width=1000).strip()[1:-1]}`'
+        for k, v in changes.items())
     preset = args.preset or f"{run_config['name']}.yaml"
     has_preset = (PRESETS / preset).is_file()
     # the curriculum that trains it again: the preset file's, else the run's own
