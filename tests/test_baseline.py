@@ -9,11 +9,14 @@ from quad_sim.core.actions import VelocityCommand
 from quad_sim.core.actions import action_to_forces
 from quad_sim.core.actions import forces_to_action
 from quad_sim.core.autopilot import Autopilot
+from quad_sim.core.autopilot import AutopilotGains
 from quad_sim.core.autopilot import mix
 from quad_sim.core.baseline import BaselineController
 from quad_sim.core.collision_prevention import cap_velocity
 from quad_sim.core.collision_prevention import guide_velocity
 from quad_sim.core.config import SimConfig
+from quad_sim.core.disturbances import Airframe
+from quad_sim.core.disturbances import Disturbances
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.lidar import LidarConfig
 from quad_sim.core.reward import RewardConfig
@@ -37,6 +40,55 @@ def test_mixing_inverts_b():
     thrust, moments = np.array([-4.0]), np.array([[0.1, -0.2, 0.05]])
     forces = mix(thrust, moments, P)
     assert P.allocation @ forces[0] == pytest.approx(np.concatenate((thrust, moments[0])))
+
+
+def test_desaturating_mix_cuts_the_yaw_moment_first():
+    # Hover's collective (-1.22625 N a rotor) and a yaw moment of 4 λ 6 = 1.92 N m: ±6 N a
+    # rotor on top, beyond the limits on rotors 1 and 3 (B's yaw row is λ [-1, 1, -1, 1]).
+    thrust, moments = np.array([-P.mass * P.gravity]), np.array([[0.0, 0.0, 4 * 0.08 * 6]])
+    clipped = P.allocation @ mix(thrust, moments, P)[0]
+    assert clipped[0] == pytest.approx(2 * -6.0 + 2 * (6 - 1.22625))  # half the lift lost
+    # Cut first, the yaw forces keep the share that takes rotors 1 and 3 to -6 N: 4.77375 / 6.
+    forces = mix(thrust, moments, P, desaturate_yaw=True)[0]
+    assert forces == pytest.approx([-6.0, 3.5475, -6.0, 3.5475])
+    assert P.allocation @ forces == pytest.approx([thrust[0], 0.0, 0.0, 1.92 * 4.77375 / 6])
+    # Within the limits, the same forces as plain mixing.
+    moments = np.array([[0.1, -0.2, 0.05]])
+    assert mix(thrust, moments, P, desaturate_yaw=True) == pytest.approx(mix(thrust, moments, P))
+
+
+def test_the_yaw_rate_gain_acts_about_body_z_alone():
+    autopilot = Autopilot(P, AutopilotGains(yaw_rate_gain=10.0))
+    nav, error = np.zeros((1, 17)), np.array([[0.4, -0.2, 1.0]])  # at rest: targets = error
+    forces = autopilot.rotor_forces(nav, np.array([-P.mass * P.gravity]), error)
+    inertia = np.asarray(P.inertia)
+    assert P.allocation @ forces[0] == pytest.approx(
+        [-P.mass * P.gravity, *(inertia * [25.0, 25.0, 10.0] * error[0])])
+
+
+def test_a_softer_yaw_loop_shakes_a_vehicle_with_mismatched_rotors_less():
+    # Rotors 2 and 4 carry the roll moment and turn the same way: a yaw moment raises both,
+    # and where they differ by 40 % (with a 0.06 s lag) part of it comes out as roll.
+    def peak_roll_pitch_rate(gains: AutopilotGains) -> float:
+        world = Disturbances(airframe=Airframe(thrust=(0.8, 1.2), rotor_time_constant=0.06))
+        config = SimConfig(disturbances=world, reward=RewardConfig(min_total=None),
+                           autopilot=gains)
+        sim = BatchSimulator(1, config)
+        line = np.array([[0.0, 0, 0], [500, 0, 0], [1000, 0, 0]])
+        sim.reset([0], [Scenario('hover', line, np.zeros((0, 3)), np.zeros(0),
+                                 np.zeros(3), 0.0)])
+        sim.world.thrust_scale[:] = [1.0, 1.2, 1.0, 0.8]
+        autopilot, peak = Autopilot(P, gains), 0.0
+        for _ in range(50):  # a 6 rad/s yaw-rate step, roll and pitch held at 0
+            sim.step(autopilot.rotor_forces(sim.sensing().navigation,
+                                            np.array([-P.mass * P.gravity]),
+                                            np.array([[0.0, 0.0, 6.0]])))
+            peak = max(peak, np.abs(sim.x[0, 10:12]).max())
+        return peak
+
+    stiff = peak_roll_pitch_rate(AutopilotGains())
+    soft = peak_roll_pitch_rate(AutopilotGains(yaw_rate_gain=10.0))
+    assert stiff > 4.0 and soft < 0.6 * stiff
 
 
 def test_actions_map_affinely_to_force_limits():

@@ -37,19 +37,31 @@ from quad_sim.core.observation import NAVIGATION_INDEX
 from quad_sim.core.sensing import Sensing
 
 
-def mix(thrust: np.ndarray, moments: np.ndarray, params: QuadParams = QuadParams()) -> np.ndarray:
+def mix(thrust: np.ndarray, moments: np.ndarray, params: QuadParams = QuadParams(),
+        desaturate_yaw: bool = False) -> np.ndarray:
     """Rotor forces (N, 4) for a collective body z force ``thrust`` (N,) (negative lifts) and
-    moments (N, 3), by the inverse of B, saturated to [F_min, F_max]."""
+    moments (N, 3), by the inverse of B, saturated to [F_min, F_max]: each rotor clipped on
+    its own, or with ``desaturate_yaw`` the yaw moment cut first, to what fits beside the
+    collective and the roll and pitch moments (each still clipped on its own)."""
     wrench = np.concatenate((np.asarray(thrust, dtype=float)[:, None], moments), axis=-1)
-    forces = wrench @ params.mixing.T
-    return np.clip(forces, params.force_min, params.force_max)
+    if not desaturate_yaw:
+        return np.clip(wrench @ params.mixing.T, params.force_min, params.force_max)
+    yaw = wrench[:, 3:] * params.mixing[:, 3]
+    wrench[:, 3] = 0.0
+    rest = np.clip(wrench @ params.mixing.T, params.force_min, params.force_max)
+    # The largest share of the yaw forces that keeps every rotor within its limits.
+    room = np.where(yaw > 0.0, params.force_max - rest, params.force_min - rest)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        share = np.where(yaw != 0.0, room / yaw, np.inf).min(axis=1, keepdims=True)
+    return np.clip(rest + np.clip(share, 0.0, 1.0) * yaw, params.force_min, params.force_max)
 
 
 def rate_control(
-    rates: np.ndarray, targets: np.ndarray, gain: float, params: QuadParams = QuadParams()
+    rates: np.ndarray, targets: np.ndarray, gain: float | np.ndarray,
+    params: QuadParams = QuadParams(),
 ) -> np.ndarray:
     """Moments (N, 3) that drive body rates (N, 3) to ``targets`` (N, 3) with first-order
-    response ``gain`` (1/s), cancelling the gyroscopic term."""
+    response ``gain`` (1/s; or one per body axis, (3,)), cancelling the gyroscopic term."""
     inertia = np.asarray(params.inertia)
     return inertia * gain * (targets - rates) + frames.cross(rates, rates * inertia)
 
@@ -77,7 +89,17 @@ class AutopilotGains:
     attitude_gain: float = 8.0
     """Attitude loop, 1/s."""
     rate_gain: float = 25.0
-    """Rate loop, 1/s."""
+    """Rate loop about the body x and y axes, 1/s."""
+    yaw_rate_gain: float = 25.0
+    """Rate loop about the body z axis, 1/s. The rotors' drag alone turns the vehicle, so a
+    yaw acceleration takes about six times the differences of thrust a roll acceleration does
+    (λ = 0.08 m against a 0.5 m arm, I_z = 2 I_x); where the rotors do not match
+    (``disturbances.airframe.thrust``), part of those differences comes out as roll and
+    pitch. PX4 tunes it on its own (``MC_YAWRATE_P``)."""
+    desaturate_yaw: bool = False
+    """Where a rotor would leave [F_min, F_max], cut the yaw moment first and keep the
+    collective, roll and pitch, as PX4's control allocation does (False: each rotor clipped
+    on its own)."""
     max_rate: float = 6.0
     """Limit of the body-rate targets, rad/s."""
     lookahead: float = 3.0
@@ -89,7 +111,7 @@ class AutopilotGains:
 
     def __post_init__(self) -> None:
         for name in ('cruise_speed', 'velocity_gain', 'max_accel', 'max_tilt_deg',
-                     'attitude_gain', 'rate_gain', 'max_rate', 'lookahead',
+                     'attitude_gain', 'rate_gain', 'yaw_rate_gain', 'max_rate', 'lookahead',
                      'velocity_integral'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f'autopilot.{name} must be >= 0, got {getattr(self, name)}')
@@ -157,6 +179,7 @@ class Autopilot:
         self.gains = gains
         self.velocity_command = velocity_command
         self.course_blend_speed = checked_blend_speed(course_blend_speed, 'course_blend_speed')
+        self._rate_gains = np.array([gains.rate_gain, gains.rate_gain, gains.yaw_rate_gain])
         tag = f'{gains.lookahead:g}'
         self._index = _NavIndex(NAVIGATION_INDEX[f'chi_e_{tag}'],
                                 NAVIGATION_INDEX[f'upsilon_e_{tag}'],
@@ -204,8 +227,8 @@ class Autopilot:
     ) -> np.ndarray:
         """The rate loop and mixing, at the body rates of the observations."""
         rates = np.asarray(navigation, dtype=float)[:, 3:6]
-        return mix(thrust, rate_control(rates, targets, self.gains.rate_gain, self.params),
-                   self.params)
+        moments = rate_control(rates, targets, self._rate_gains, self.params)
+        return mix(thrust, moments, self.params, self.gains.desaturate_yaw)
 
     def velocity_forces(self, action: np.ndarray, sensing: Sensing,
                         integral: np.ndarray | None = None) -> np.ndarray:
