@@ -28,7 +28,7 @@ from quad_sim.core.actions import RateCommand
 from quad_sim.core.actions import VelocityCommand
 from quad_sim.core.actions import action_to_forces
 from quad_sim.core.actions import checked_actions
-from quad_sim.core.collision_prevention import guide_velocity
+from quad_sim.core.collision_prevention import guide_into
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.guidance import checked_blend_speed
 from quad_sim.core.guidance import ssa_scalar
@@ -296,6 +296,7 @@ def _fly_rows(nav, index, loop, lookahead, speed, offsets, positions, returns, h
     v = np.empty(3)
     wanted = np.empty(3)
     force = np.empty(3)
+    near = np.empty((returns.shape[1], 5))  # collision prevention's scratch
     observed = loop.observed_lookahead
     for n in range(nav.shape[0]):
         frames.euler_to_matrix_into(nav[n, 6], nav[n, 7], nav[n, 8], rot)
@@ -323,8 +324,8 @@ def _fly_rows(nav, index, loop, lookahead, speed, offsets, positions, returns, h
         wanted[1] = speed[n] * np.cos(ups) * np.sin(chi)
         wanted[2] = -speed[n] * np.sin(ups)
         if stop_distance >= 0.0:
-            guide_velocity(positions[n], wanted, returns[n], hit[n], loop.safety_radius,
-                           stop_distance, loop.brake, loop.guide_angle)
+            guide_into(positions[n], wanted, returns[n], hit[n], loop.safety_radius,
+                       stop_distance, loop.brake, loop.guide_angle, near)
         for i in range(3):
             error = wanted[i] - v[i]
             force[i] = loop.velocity_gain * error

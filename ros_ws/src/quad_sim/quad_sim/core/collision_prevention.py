@@ -29,6 +29,19 @@ def cap_velocity(position, wanted, returns, hit, safety_radius, stop_distance, b
     ``returns`` (R, 3) that ``hit`` (R,) flags at ``sqrt(2 brake (gap - stop_distance))``,
     ``gap`` the distance from ``position`` (3,) to the return less ``safety_radius``; what is
     left across it stays."""
+    near = np.empty((returns.shape[0], 5))
+    speed = math.sqrt(wanted[0] ** 2 + wanted[1] ** 2 + wanted[2] ** 2)
+    _cap(wanted, near, _near_returns(position, returns, hit, safety_radius, stop_distance,
+                                     brake, speed, near))
+
+
+@numba.njit(cache=True)
+def _near_returns(position, returns, hit, safety_radius, stop_distance, brake, speed, near):
+    """Writes to ``near`` (R, 5), in the scan's order, the offset (3), distance and allowed
+    speed of each return that can cap a velocity of at most ``speed``, and returns how many.
+    A cap never raises a speed, so a return that allows more than it is passed over."""
+    reach = speed * (1.0 + 1e-9)
+    m = 0
     for k in range(returns.shape[0]):
         if not hit[k]:
             continue
@@ -38,8 +51,21 @@ def cap_velocity(position, wanted, returns, hit, safety_radius, stop_distance, b
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
         if dist <= 0.0:
             continue
-        towards = (wanted[0] * dx + wanted[1] * dy + wanted[2] * dz) / dist
         allowed = math.sqrt(2.0 * brake * max(dist - safety_radius - stop_distance, 0.0))
+        if allowed > reach:
+            continue
+        near[m, 0], near[m, 1], near[m, 2], near[m, 3], near[m, 4] = dx, dy, dz, dist, allowed
+        m += 1
+    return m
+
+
+@numba.njit(cache=True)
+def _cap(wanted, near, m):
+    """The cap of :func:`cap_velocity`, in place, from the first ``m`` rows of ``near``
+    (:func:`_near_returns`)."""
+    for j in range(m):
+        dx, dy, dz, dist, allowed = near[j, 0], near[j, 1], near[j, 2], near[j, 3], near[j, 4]
+        towards = (wanted[0] * dx + wanted[1] * dy + wanted[2] * dz) / dist
         if towards > allowed:
             excess = (towards - allowed) / dist
             wanted[0] -= excess * dx
@@ -62,33 +88,45 @@ def guide_velocity(position, wanted, returns, hit, safety_radius, stop_distance,
     turn is the largest (a turn costs what it takes off the speed along the command, so a
     cap that takes little is not worth one); the first tried of those that tie. A command
     the cap leaves as it was is not turned."""
+    guide_into(position, wanted, returns, hit, safety_radius, stop_distance, brake,
+               guide_angle, np.empty((returns.shape[0], 5)))
+
+
+@numba.njit(cache=True)
+def guide_into(position, wanted, returns, hit, safety_radius, stop_distance, brake,
+               guide_angle, near):
+    """:func:`guide_velocity` with ``near`` (R, 5) as its scratch: the returns that can cap
+    the command are found once, and all its tries are capped by those alone."""
     w0, w1, w2 = wanted[0], wanted[1], wanted[2]
     speed = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-    cap_velocity(position, wanted, returns, hit, safety_radius, stop_distance, brake)
+    # Every try has the command's speed: the same returns can cap each.
+    m = _near_returns(position, returns, hit, safety_radius, stop_distance, brake, speed,
+                      near)
+    _cap(wanted, near, m)
     kept = math.sqrt(wanted[0] ** 2 + wanted[1] ** 2 + wanted[2] ** 2)
     # Relative margins: a cap that barely acts, or a tie, must not turn on a rounding.
     if guide_angle <= 0.0 or speed <= 0.0 or kept >= speed * (1.0 - 1e-9):
         return
-    d = np.array([w0, w1, w2]) / speed
+    d0, d1, d2 = w0 / speed, w1 / speed, w2 / speed
     # Two unit vectors across d: one horizontal, one in d's vertical plane.
-    horizontal = math.hypot(d[0], d[1])
+    horizontal = math.hypot(d0, d1)
     if horizontal > 1e-6:
-        side = np.array([-d[1] / horizontal, d[0] / horizontal, 0.0])
+        s0, s1, s2 = -d1 / horizontal, d0 / horizontal, 0.0
     else:  # straight up or down
-        side = np.array([0.0, 1.0, 0.0])
-    normal = np.array([d[1] * side[2] - d[2] * side[1], d[2] * side[0] - d[0] * side[2],
-                       d[0] * side[1] - d[1] * side[0]])
-    best = wanted.copy()
+        s0, s1, s2 = 0.0, 1.0, 0.0
+    n0, n1, n2 = d1 * s2 - d2 * s1, d2 * s0 - d0 * s2, d0 * s1 - d1 * s0
+    b0, b1, b2 = wanted[0], wanted[1], wanted[2]
     trial = np.empty(3)
     for ring in (0.5 * guide_angle, guide_angle):
         c, s = math.cos(ring), math.sin(ring)
         for turn in GUIDE_DIRECTIONS:
             a, b = math.cos(math.pi * turn), math.sin(math.pi * turn)
-            for i in range(3):
-                trial[i] = speed * (c * d[i] + s * (a * side[i] + b * normal[i]))
-            cap_velocity(position, trial, returns, hit, safety_radius, stop_distance, brake)
+            trial[0] = speed * (c * d0 + s * (a * s0 + b * n0))
+            trial[1] = speed * (c * d1 + s * (a * s1 + b * n1))
+            trial[2] = speed * (c * d2 + s * (a * s2 + b * n2))
+            _cap(trial, near, m)
             score = c * math.sqrt(trial[0] ** 2 + trial[1] ** 2 + trial[2] ** 2)
             if score > kept * (1.0 + 1e-9):
                 kept = score
-                best[:] = trial
-    wanted[:] = best
+                b0, b1, b2 = trial[0], trial[1], trial[2]
+    wanted[0], wanted[1], wanted[2] = b0, b1, b2
