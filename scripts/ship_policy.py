@@ -20,6 +20,14 @@ training did not have, e.g. ``--set course_blend_speed=2.0``: the shipped ``conf
 (default ``ideal realistic``; the first writes ``evaluation/``, each other one
 ``evaluation/<profile>/``); ``--robustness`` adds the wind and LIDAR-noise curves of the policy
 and the baseline (``quad_train robustness``, ``evaluation/robustness/``).
+
+What the card says of the training (the runs, their wall time, seed, commits and machine) is
+kept in the policy folder as ``provenance.json``, so a shipped policy can be shipped again
+with other flight settings once its run folders are gone:
+
+    python scripts/ship_policy.py policies/default/model.zip --name default --set ...
+
+keeps its training record and curve and evaluates it anew.
 """
 
 from __future__ import annotations
@@ -59,6 +67,7 @@ from quad_train.robustness import write as write_robustness  # noqa: E402
 # The preset files, relative to the repository root (where this script runs: it writes
 # policies/<name>), as the card names them.
 PRESETS = Path('ros_ws/src/quad_train/quad_train/presets')
+PROVENANCE = 'provenance.json'  # the record of a shipped policy's training, in its folder
 TAGS = ('reinforcement-learning', 'stable-baselines3', 'deep-reinforcement-learning',
         'quadcopter', 'path-following', 'collision-avoidance', 'ros2')
 # (results.json key, the metric's name on the card, digits kept)
@@ -110,6 +119,47 @@ def lineage_wall_time(runs: list[Path], metadata: list[dict], shipped: int) -> f
         share = (kept[-1][2] - full[0][2]) / span if span and kept else 1.0
         total += meta['wall_time_s'] * (share if len(kept) < len(full) else 1.0)
     return total
+
+
+def training_record(runs: list[Path], shipped: int, prior_hours: float) -> dict:
+    """What the card says of the training, from the runs' metadata and TensorBoard logs (the
+    wall time along the lineage up to the ``shipped`` step)."""
+    metadata = [json.loads((r / 'metadata.json').read_text()) for r in runs]
+    return {
+        'runs': [str(r) for r in runs],
+        'prior_hours': prior_hours,
+        'seed': metadata[-1]['seed'],
+        'wall_time_s': lineage_wall_time(runs, metadata, shipped) + 3600 * prior_hours,
+        'runs_wall_time_s': sum(m['wall_time_s'] for m in metadata) + 3600 * prior_hours,
+        'machine': metadata[-1]['machine'],
+        'git_commit_at_start': metadata[0].get('git_commit_at_start'),
+        'git_commit': metadata[-1]['git_commit'],
+        'resumed_from': metadata[0].get('resumed_from'),
+    }
+
+
+def copy_policy(model: Path, out: Path, curve: Path | None) -> None:
+    """The model, its normalisation and (``curve``: a shipped policy shipped again) its
+    training curve into ``out``, where they are not there already."""
+    for source, name in ((model, 'model.zip'),
+                         (normalization_beside(model), 'model_vecnormalize.pkl'),
+                         *([(curve, 'training_curve.png')] if curve else [])):
+        if not (out / name).exists() or not (out / name).samefile(source):
+            shutil.copy(source, out / name)
+
+
+def write_record(runs: list[Path], shipped: bool, steps: int, prior_hours: float, out: Path,
+                 interval: int) -> dict:
+    """The training record (a shipped policy's own, else the runs'), written to ``out`` with
+    the training curve it goes with."""
+    if shipped:
+        record = json.loads((runs[-1] / PROVENANCE).read_text())
+    else:
+        record = training_record(runs, steps, prior_hours)
+        plot_curve(runs, out / 'training_curve.png', steps,
+                   'environment steps' if interval == 1 else f'decisions ({interval} steps each)')
+    (out / PROVENANCE).write_text(json.dumps(record, indent=2) + '\n')
+    return record
 
 
 def plot_curve(runs: list[Path], file: Path, shipped: int, unit: str) -> None:
@@ -199,13 +249,13 @@ def main() -> None:
         if not sep:
             parser.error(f'--set takes FIELD=VALUE, got {item!r}')
         changes[field] = yaml.safe_load(value)
+    # A shipped policy again (its folder has the record of its training), or a run's model.
+    shipped = args.runs is None and (args.model.parent / PROVENANCE).is_file()
     runs = args.runs or [args.model.parent if (args.model.parent / 'config.yaml').is_file()
                          else args.model.parent.parent]
     out = Path('policies') / args.name
     out.mkdir(parents=True, exist_ok=True)
-    stats = normalization_beside(args.model)
-    shutil.copy(args.model, out / 'model.zip')
-    shutil.copy(stats, out / 'model_vecnormalize.pkl')
+    copy_policy(args.model, out, runs[-1] / 'training_curve.png' if shipped else None)
     run_config = yaml.safe_load((runs[-1] / 'config.yaml').read_text())
     run_config['sim'] = merged(run_config.get('sim', {}), changes)
     (out / 'config.yaml').write_text(yaml.safe_dump(run_config, sort_keys=False))
@@ -252,16 +302,14 @@ Wilson intervals on the rates. `quad_train robustness --controller baseline {out
 
 {robustness_table(points)}
 """
-    metadata = [json.loads((r / 'metadata.json').read_text()) for r in runs]
     steps = controller.model.num_timesteps  # env steps: decisions of decision_interval steps
     interval = config.decision_interval
     trained = (f'{steps:,} environment steps' if interval == 1 else
                f'{steps:,} decisions of {interval} steps ({steps * interval:,} simulator steps)')
-    wall = lineage_wall_time(runs, metadata, steps) + 3600 * args.prior_hours
-    everything = sum(m['wall_time_s'] for m in metadata) + 3600 * args.prior_hours
-    plot_curve(runs, out / 'training_curve.png', steps,
-               'environment steps' if interval == 1 else f'decisions ({interval} steps each)')
-    machine = metadata[-1]['machine']
+    record = write_record(runs, shipped, steps, args.prior_hours, out, interval)
+    runs, prior_hours = record['runs'], record['prior_hours']
+    wall, everything = record['wall_time_s'], record['runs_wall_time_s']
+    machine = record['machine']
     fly = 'default' if args.name == 'default' else f'policies/{args.name}'
     unit = 'steps' if interval == 1 else 'decisions'
     # '{field: value}' in YAML's flow style, less its braces
@@ -273,7 +321,7 @@ Wilson intervals on the rates. `quad_train robustness --controller baseline {out
     # the curriculum that trains it again: the preset file's, else the run's own
     plan = yaml.safe_load((PRESETS / preset).read_text()) if has_preset else run_config
     total = sum(stage['steps'] for stage in plan['stages'])
-    seed = metadata[-1]['seed']
+    seed = record['seed']
     if has_preset:
         other_seed = f' --seed {seed}' if seed != plan.get('seed', 0) else ''
         retrain = (f'```\nquad_train train --preset {Path(preset).stem}{other_seed}\n```\n\n'
@@ -292,26 +340,26 @@ Wilson intervals on the rates. `quad_train robustness --controller baseline {out
                     + (f'--preset {preset} ' if has_preset else '')
                     + ' '.join(f'--set {shlex.quote(item)}' for item in args.set) + '`.')
     source = 'the preset' if has_preset else 'its config'
-    if len(runs) > 1 or args.prior_hours:
+    if len(runs) > 1 or prior_hours:
         chain = ' → '.join(f'`{r}`' for r in runs)
         provenance = (f'The shipped weights are the {steps:,}-{unit[:-1]} checkpoint of a lineage'
                       ' of runs, each resumed from a checkpoint of the one before, not of one'
                       f' run of {source}: {chain}'
-                      + (f', after earlier runs no longer on disk ({args.prior_hours:.2f} h)'
-                         if args.prior_hours else '') + '.')
+                      + (f', after earlier runs no longer on disk ({prior_hours:.2f} h)'
+                         if prior_hours else '') + '.')
     else:
-        resumed = metadata[0].get('resumed_from')
+        resumed = record['resumed_from']
         provenance = (f'One run of {source} (`{runs[0]}`), shipped at {steps:,} {unit}'
                       + (f' of its {total:,}' if steps < total else '')
                       + (f', resumed once, from its checkpoint `{Path(resumed).name}`'
                          if resumed else '') + '.')
-    if len(runs) > 1 or args.prior_hours:
+    if len(runs) > 1 or prior_hours:
         wall_time = (f'{wall / 3600:.2f} h wall time along the lineage (each run cut where the '
                      'next branched off it, the last at the shipped step; the runs in full: '
                      f'{everything / 3600:.2f} h)')
     else:
         wall_time = f'{wall / 3600:.2f} h wall time'
-    first, last = metadata[0].get('git_commit_at_start'), metadata[-1]['git_commit']
+    first, last = record['git_commit_at_start'], record['git_commit']
     commits = f'{first} (resumed at {last})' if first and first != last else str(last)
     if args.history:
         provenance += f' {args.history}'

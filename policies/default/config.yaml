@@ -171,6 +171,8 @@ sim:
     max_rate: 6.0
     lookahead: 3.0
     velocity_integral: 1.0
+    yaw_rate_gain: 10.0
+    desaturate_yaw: true
   disturbances:
     wind:
       mean_speed:

@@ -58,6 +58,8 @@ autopilot:
   max_tilt_deg: 40.0
   attitude_gain: 8.0
   rate_gain: 25.0
+  yaw_rate_gain: 10.0
+  desaturate_yaw: true
   max_rate: 6.0
   lookahead: 3.0
   velocity_integral: 1.0
