@@ -3,10 +3,10 @@
 LIDAR scans of ``3d-obstacles``, measured in one run.
 
 Each of N vehicles is put 2-6 m in front of the surface of its first sphere and flies its
-speed (4-6 m/s) straight at the sphere's centre, so the cap acts on every call and the guide
-tries all its 16 directions; the scans are cast once, untimed. Prints a markdown table:
-the calls, the returns hit in a scan (median), microseconds a call (best of 5) for the cap
-alone and the guide, and their ratio.
+speed (4-6 m/s) straight at the sphere's centre, so the cap acts on nearly every call and the
+guide then tries all its 16 directions; the scans are cast once, untimed. Prints a markdown
+table: the calls, the returns hit in a scan (median), the share of commands the cap slows,
+microseconds a call (best of 5) for the cap alone and the guide, and their ratio.
 
     python scripts/bench_guide.py [--vehicles 200] [--repeats 50]
 """
@@ -34,8 +34,9 @@ def scans(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Positions (N, 3), commanded velocities (N, 3), returns (N, R, 3) and hits (N, R)."""
     spec = get_scenario('3d-obstacles')
     # Collision prevention on: the simulator keeps the scan's returns only then.
-    sim = BatchSimulator(n, SimConfig(action='velocity_command',
-                                      velocity_command=VelocityCommand(stop_distance=STOP_DISTANCE)))
+    config = SimConfig(action='velocity_command',
+                       velocity_command=VelocityCommand(stop_distance=STOP_DISTANCE))
+    sim = BatchSimulator(n, config)
     sim.reset(range(n), [spec.sample(seeding.np_random(k)[0]) for k in range(n)])
     rng = np.random.default_rng(0)
     wanted = np.empty((n, 3))
@@ -64,6 +65,12 @@ def per_call(positions, wanted, returns, hit, angle: float, repeats: int) -> flo
     return 1e6 * best / (repeats * len(positions))
 
 
+def _slows(position, wanted, returns, hit) -> bool:
+    out = wanted.copy()
+    guide_velocity(position, out, returns, hit, SAFETY_RADIUS, STOP_DISTANCE, BRAKE, 0.0)
+    return bool(np.linalg.norm(out) < np.linalg.norm(wanted))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--vehicles', type=int, default=200)
@@ -76,10 +83,13 @@ def main() -> None:
     # The Python loop's own cost, to take off both: a call that returns at once (no hit).
     empty = per_call(positions, wanted, returns, np.zeros_like(hit), 0.0, args.repeats)
     print(f'machine: {platform.processor() or platform.machine()}')
-    print('| calls | returns hit (median) | cap alone µs | guide µs | guide / cap |')
-    print('|---|---|---|---|---|')
+    capped = np.mean([_slows(positions[k], wanted[k], returns[k], hit[k])
+                      for k in range(len(positions))])
+    print('| calls | returns hit (median) | commands capped | cap alone µs | guide µs | '
+          'guide / cap |')
+    print('|---|---|---|---|---|---|')
     print(f'| {args.vehicles * args.repeats:,} | {np.median(hit.sum(axis=1)):.0f} of '
-          f'{hit.shape[1]} | {cap - empty:.2f} | {guide - empty:.2f} | '
+          f'{hit.shape[1]} | {capped:.0%} | {cap - empty:.2f} | {guide - empty:.2f} | '
           f'{(guide - empty) / (cap - empty):.1f} |')
     print(f'(a call from Python costs {empty:.2f} µs of its own, taken off both)')
 

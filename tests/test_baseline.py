@@ -52,9 +52,21 @@ def test_desaturating_mix_cuts_the_yaw_moment_first():
     forces = mix(thrust, moments, P, desaturate_yaw=True)[0]
     assert forces == pytest.approx([-6.0, 3.5475, -6.0, 3.5475])
     assert P.allocation @ forces == pytest.approx([thrust[0], 0.0, 0.0, 1.92 * 4.77375 / 6])
-    # Within the limits, the same forces as plain mixing.
+    # Within the limits, the same forces as plain mixing; no yaw, the rest as it is; each
+    # row its own share.
     moments = np.array([[0.1, -0.2, 0.05]])
     assert mix(thrust, moments, P, desaturate_yaw=True) == pytest.approx(mix(thrust, moments, P))
+    rows = mix(np.full(3, thrust[0]), np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.92],
+                                                [0.0, 0.0, 0.96]]), P, desaturate_yaw=True)
+    assert rows[0] == pytest.approx(np.full(4, -1.22625))
+    assert rows[1] == pytest.approx(forces)
+    assert rows[2] == pytest.approx(-1.22625 + 3.0 * np.array([-1, 1, -1, 1]))  # all of it
+    # The autopilot mixes so where it is told to.
+    autopilot = Autopilot(P, AutopilotGains(desaturate_yaw=True))
+    yawing = autopilot.rotor_forces(np.zeros((1, 17)), thrust, np.array([[0.0, 0.0, 20.0]]))
+    assert yawing == pytest.approx(mix(thrust, np.array([[0.0, 0.0, 0.01 * 25 * 20]]), P,
+                                       desaturate_yaw=True))
+    assert P.allocation[0] @ yawing[0] == pytest.approx(thrust[0])  # the lift kept
 
 
 def test_the_yaw_rate_gain_acts_about_body_z_alone():
@@ -70,6 +82,7 @@ def test_a_softer_yaw_loop_shakes_a_vehicle_with_mismatched_rotors_less():
     # Rotors 2 and 4 carry the roll moment and turn the same way: a yaw moment raises both,
     # and where they differ by 40 % (with a 0.06 s lag) part of it comes out as roll.
     def peak_roll_pitch_rate(gains: AutopilotGains) -> float:
+        # (A thrust spread so that the world scales each rotor: the scales are set below.)
         world = Disturbances(airframe=Airframe(thrust=(0.8, 1.2), rotor_time_constant=0.06))
         config = SimConfig(disturbances=world, reward=RewardConfig(min_total=None),
                            autopilot=gains)
@@ -309,6 +322,26 @@ def test_collision_prevention_caps_only_the_speed_towards_a_return():
     v = np.array([4.0, 3.0, 0.0])
     cap_velocity(np.zeros(3), v, returns, np.array([False]), 1.0, 1.5, 3.0)  # no return
     assert v == pytest.approx([4.0, 3.0, 0.0])
+
+
+def test_collision_prevention_keeps_every_return_that_can_cap_the_command():
+    # Head on at 3 m/s, stop 1.5 m and safety 1 m: a return at d allows sqrt(6 (d - 2.5)),
+    # 3 m/s at 4 m. The cap measures only the returns that allow less than the command's
+    # speed; one at 3.9 m (2.898 m/s) behind one at 20 m must still cap it, and one at 4 m
+    # or beyond leaves it as it was.
+    for far, expected in ((3.9, np.sqrt(6 * 1.4)), (4.0, 3.0), (4.1, 3.0)):
+        returns = np.array([[20.0, 0, 0], [far, 0, 0]])
+        v = np.array([3.0, 0.0, 0.0])
+        cap_velocity(np.zeros(3), v, returns, np.array([True, True]), 1.0, 1.5, 3.0)
+        assert v == pytest.approx([expected, 0.0, 0.0], abs=1e-12)
+    # The guide's tries fly the command's speed, turned 15° or 30°: 3 cos 15° = 2.8978 m/s
+    # towards the return at 3.9 m, less than the 2.8983 it allows, so none is capped, and
+    # each scores its speed along the command, 2.8978 or 2.598: the cap alone is flown.
+    v = np.array([3.0, 0.0, 0.0])
+    returns = np.array([[20.0, 0, 0], [3.9, 0, 0]])
+    guide_velocity(np.zeros(3), v, returns, np.array([True, True]), 1.0, 1.5, 3.0,
+                   np.radians(30.0))
+    assert v == pytest.approx([np.sqrt(6 * 1.4), 0.0, 0.0], abs=1e-12)
 
 
 def test_collision_prevention_guide_turns_a_capped_command_where_it_keeps_its_speed():

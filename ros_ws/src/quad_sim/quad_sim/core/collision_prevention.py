@@ -28,7 +28,8 @@ def cap_velocity(position, wanted, returns, hit, safety_radius, stop_distance, b
     """Caps, in place, the component of the velocity ``wanted`` (3,) towards each return of
     ``returns`` (R, 3) that ``hit`` (R,) flags at ``sqrt(2 brake (gap - stop_distance))``,
     ``gap`` the distance from ``position`` (3,) to the return less ``safety_radius``; what is
-    left across it stays."""
+    left across it stays. (The autopilot caps through :func:`guide_into`, with a scratch it
+    allocates once a batch.)"""
     near = np.empty((returns.shape[0], 5))
     speed = math.sqrt(wanted[0] ** 2 + wanted[1] ** 2 + wanted[2] ** 2)
     _cap(wanted, near, _near_returns(position, returns, hit, safety_radius, stop_distance,
@@ -40,7 +41,10 @@ def _near_returns(position, returns, hit, safety_radius, stop_distance, brake, s
     """Writes to ``near`` (R, 5), in the scan's order, the offset (3), distance and allowed
     speed of each return that can cap a velocity of at most ``speed``, and returns how many.
     A cap never raises a speed, so a return that allows more than it is passed over."""
-    reach = speed * (1.0 + 1e-9)
+    # The margin covers the guide's tries, whose speed exceeds the command's by up to 5e-7
+    # where its cross vectors are not quite orthogonal to it (a command within 1e-6 of
+    # vertical); keeping a row that cannot cap changes nothing.
+    reach = speed * (1.0 + 1e-5)
     m = 0
     for k in range(returns.shape[0]):
         if not hit[k]:
@@ -95,8 +99,11 @@ def guide_velocity(position, wanted, returns, hit, safety_radius, stop_distance,
 @numba.njit(cache=True)
 def guide_into(position, wanted, returns, hit, safety_radius, stop_distance, brake,
                guide_angle, near):
-    """:func:`guide_velocity` with ``near`` (R, 5) as its scratch: the returns that can cap
-    the command are found once, and all its tries are capped by those alone."""
+    """:func:`guide_velocity` with ``near`` as its scratch (at least as many rows as
+    ``returns``, 5 columns): the returns that can cap the command are found once, and all its
+    tries are capped by those alone."""
+    if near.shape[0] < returns.shape[0] or near.shape[1] != 5:
+        raise ValueError('guide_into: near must have shape (>= R, 5)')
     w0, w1, w2 = wanted[0], wanted[1], wanted[2]
     speed = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
     # Every try has the command's speed: the same returns can cap each.
