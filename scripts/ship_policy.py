@@ -21,13 +21,15 @@ training did not have, e.g. ``--set course_blend_speed=2.0``: the shipped ``conf
 ``evaluation/<profile>/``); ``--robustness`` adds the wind and LIDAR-noise curves of the policy
 and the baseline (``quad_train robustness``, ``evaluation/robustness/``).
 
-What the card says of the training (the runs, their wall time, seed, commits and machine) is
-kept in the policy folder as ``provenance.json``, so a shipped policy can be shipped again
-with other flight settings once its run folders are gone:
+What the card says of the training (the runs, their wall time, seed, commits and machine) and
+how it was shipped (its ``--set`` settings, history, limits, worlds) is kept in the policy
+folder as ``provenance.json``, so a shipped policy can be shipped again once its run folders
+are gone:
 
-    python scripts/ship_policy.py policies/default/model.zip --name default --set ...
+    python scripts/ship_policy.py policies/default/model.zip --name default [--set ...]
 
-keeps its training record and curve and evaluates it anew.
+keeps its training record and curve, the recorded settings with any new ``--set`` over them,
+and evaluates it anew.
 """
 
 from __future__ import annotations
@@ -121,6 +123,30 @@ def lineage_wall_time(runs: list[Path], metadata: list[dict], shipped: int) -> f
     return total
 
 
+def flow(value) -> str:
+    """A YAML value on one line, in flow style."""
+    return yaml.safe_dump(value, default_flow_style=True, width=1000).removesuffix('...\n').strip()
+
+
+def reshipped(args: argparse.Namespace, parser: argparse.ArgumentParser, changes: dict) -> dict:
+    """For a shipped policy shipped again: what its record says it was shipped with, where the
+    command line does not say otherwise (``args`` filled in), and the flight settings its
+    training did not have, those of the record with ``changes`` over them."""
+    record = json.loads((args.model.parent / PROVENANCE).read_text())
+    if args.prior_hours:
+        parser.error(f'--prior-hours: {args.model.parent} keeps the record of its training '
+                     f'({PROVENANCE})')
+    steps = PolicyController(args.model, normalization_beside(args.model)).model.num_timesteps
+    if record.get('steps', steps) != steps:
+        parser.error(f'{args.model} has {steps:,} steps, but {PROVENANCE} beside it records '
+                     f"{record['steps']:,}: ship a new model from its run folder (--runs)")
+    args.history = args.history or record.get('history', '')
+    args.limit = args.limit or record.get('limits', [])
+    args.profiles = args.profiles or record.get('profiles')
+    args.robustness = args.robustness or record.get('robustness', False)
+    return merged(record.get('flown', {}), changes)
+
+
 def training_record(runs: list[Path], shipped: int, prior_hours: float) -> dict:
     """What the card says of the training, from the runs' metadata and TensorBoard logs (the
     wall time along the lineage up to the ``shipped`` step)."""
@@ -148,18 +174,15 @@ def copy_policy(model: Path, out: Path, curve: Path | None) -> None:
             shutil.copy(source, out / name)
 
 
-def write_record(runs: list[Path], shipped: bool, steps: int, prior_hours: float, out: Path,
-                 interval: int) -> dict:
-    """The training record (a shipped policy's own, else the runs'), written to ``out`` with
-    the training curve it goes with."""
+def read_training(runs: list[Path], shipped: bool, steps: int, prior_hours: float, out: Path,
+                  interval: int) -> dict:
+    """The training record: a shipped policy's own, else the runs' (their training curve
+    drawn into ``out``)."""
     if shipped:
-        record = json.loads((runs[-1] / PROVENANCE).read_text())
-    else:
-        record = training_record(runs, steps, prior_hours)
-        plot_curve(runs, out / 'training_curve.png', steps,
-                   'environment steps' if interval == 1 else f'decisions ({interval} steps each)')
-    (out / PROVENANCE).write_text(json.dumps(record, indent=2) + '\n')
-    return record
+        return json.loads((runs[-1] / PROVENANCE).read_text())
+    plot_curve(runs, out / 'training_curve.png', steps,
+               'environment steps' if interval == 1 else f'decisions ({interval} steps each)')
+    return training_record(runs, steps, prior_hours)
 
 
 def plot_curve(runs: list[Path], file: Path, shipped: int, unit: str) -> None:
@@ -234,7 +257,7 @@ def main() -> None:
     parser.add_argument('--set', nargs='+', action='extend', default=[],
                         metavar='FIELD=VALUE',
                         help='SimConfig fields to fly with that the training did not have')
-    parser.add_argument('--profiles', nargs='+', default=['ideal', 'realistic'],
+    parser.add_argument('--profiles', nargs='+', default=None,
                         help='the worlds to evaluate in (default: ideal realistic)')
     parser.add_argument('--robustness', action='store_true',
                         help='add the robustness curves (policy and baseline, 3d-obstacles, '
@@ -251,10 +274,14 @@ def main() -> None:
         changes[field] = yaml.safe_load(value)
     # A shipped policy again (its folder has the record of its training), or a run's model.
     shipped = args.runs is None and (args.model.parent / PROVENANCE).is_file()
+    if shipped:
+        changes = reshipped(args, parser, changes)
+    args.profiles = args.profiles or ['ideal', 'realistic']
     runs = args.runs or [args.model.parent if (args.model.parent / 'config.yaml').is_file()
                          else args.model.parent.parent]
     out = Path('policies') / args.name
     out.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(out / 'evaluation', ignore_errors=True)  # all of it is measured again
     copy_policy(args.model, out, runs[-1] / 'training_curve.png' if shipped else None)
     run_config = yaml.safe_load((runs[-1] / 'config.yaml').read_text())
     run_config['sim'] = merged(run_config.get('sim', {}), changes)
@@ -306,16 +333,16 @@ Wilson intervals on the rates. `quad_train robustness --controller baseline {out
     interval = config.decision_interval
     trained = (f'{steps:,} environment steps' if interval == 1 else
                f'{steps:,} decisions of {interval} steps ({steps * interval:,} simulator steps)')
-    record = write_record(runs, shipped, steps, args.prior_hours, out, interval)
+    record = read_training(runs, shipped, steps, args.prior_hours, out, interval)
+    record |= {'steps': steps, 'flown': changes, 'history': args.history,
+               'limits': args.limit, 'profiles': args.profiles, 'robustness': args.robustness}
+    (out / PROVENANCE).write_text(json.dumps(record, indent=2, ensure_ascii=False) + '\n')
     runs, prior_hours = record['runs'], record['prior_hours']
     wall, everything = record['wall_time_s'], record['runs_wall_time_s']
     machine = record['machine']
     fly = 'default' if args.name == 'default' else f'policies/{args.name}'
     unit = 'steps' if interval == 1 else 'decisions'
-    # '{field: value}' in YAML's flow style, less its braces
-    flown = ', '.join(
-        f'`{yaml.safe_dump({k: v}, default_flow_style=True, width=1000).strip()[1:-1]}`'
-        for k, v in changes.items())
+    flown = ', '.join(f'`{k}: {flow(v)}`' for k, v in changes.items())
     preset = args.preset or f"{run_config['name']}.yaml"
     has_preset = (PRESETS / preset).is_file()
     # the curriculum that trains it again: the preset file's, else the run's own
@@ -338,7 +365,8 @@ Wilson intervals on the rates. `quad_train robustness --controller baseline {out
                     'have: ship a retrained one with `python scripts/ship_policy.py '
                     f'<run>/model.zip --name {args.name} '
                     + (f'--preset {preset} ' if has_preset else '')
-                    + ' '.join(f'--set {shlex.quote(item)}' for item in args.set) + '`.')
+                    + ' '.join(f'--set {shlex.quote(f"{k}={flow(v)}")}'
+                               for k, v in changes.items()) + '`.')
     source = 'the preset' if has_preset else 'its config'
     if len(runs) > 1 or prior_hours:
         chain = ' → '.join(f'`{r}`' for r in runs)

@@ -91,15 +91,10 @@ class AutopilotGains:
     rate_gain: float = 25.0
     """Rate loop about the body x and y axes, 1/s."""
     yaw_rate_gain: float = 25.0
-    """Rate loop about the body z axis, 1/s. The rotors' drag alone turns the vehicle, so a
-    yaw acceleration takes about six times the differences of thrust a roll acceleration does
-    (λ = 0.08 m against a 0.5 m arm, I_z = 2 I_x); where the rotors do not match
-    (``disturbances.airframe.thrust``), part of those differences comes out as roll and
-    pitch. PX4 tunes it on its own (``MC_YAWRATE_P``)."""
+    """Rate loop about the body z axis, 1/s (why apart from roll and pitch: docs/model.md
+    §12.2)."""
     desaturate_yaw: bool = False
-    """Where a rotor would leave [F_min, F_max], cut the yaw moment first and keep the
-    collective, roll and pitch, as PX4's control allocation does (False: each rotor clipped
-    on its own)."""
+    """Cut the yaw moment first where a rotor would saturate (False: clip each rotor)."""
     max_rate: float = 6.0
     """Limit of the body-rate targets, rad/s."""
     lookahead: float = 3.0
