@@ -77,7 +77,7 @@ from quad_sim.ros import topics
 from quad_sim.ros import wire
 
 LATENCY_WINDOW = 10_000
-"""States remembered, and latencies kept, for the realtime latency figures."""
+"""Latencies kept for the realtime latency figures."""
 
 
 class _Bounded(OrderedDict):
@@ -140,8 +140,10 @@ class SimNode(Node):
         self.missed = 0
         self.sends = 0
         # Realtime: when each recent state went out, and the latencies of the commands that
-        # answered them (bounded windows: a long run must not grow the node).
-        self.published: OrderedDict[tuple[int, int], float] = _Bounded(LATENCY_WINDOW)
+        # answered them (bounded windows: a long run must not grow the node). Only the states
+        # a command may still answer need their time: a window of 10,000 took 2.1 MB, filled
+        # over the first 100 s at 100 Hz.
+        self.published: OrderedDict[tuple[int, int], float] = _Bounded(self.fresh_steps() + 1)
         self.latency_ms: deque[float] = deque(maxlen=LATENCY_WINDOW)
         # Deep: with a held action the steps between two decisions go out in a burst.
         self.odom_pub = self.create_publisher(conv.Odometry, topics.ODOM, topics.DEEP)
@@ -380,9 +382,13 @@ class SimNode(Node):
         no longer ago than a command stays fresh: a command for any other (a peer's forged
         state, a state of another episode) is not flown."""
         tick = self.clock.tick(stamp)
-        age = round((self.command_timeout + self.clock.period) / self.dt)
         exact = stamp == conv.stamp_key(conv.to_time(tick * self.dt))
-        return self.running and exact and self.first_tick <= tick <= self.tick <= tick + age
+        return (self.running and exact
+                and self.first_tick <= tick <= self.tick <= tick + self.fresh_steps())
+
+    def fresh_steps(self) -> int:
+        """How many steps old a state may be for a command that answers it to be flown."""
+        return round((self.command_timeout + self.clock.period) / self.dt)
 
     def _resend(self) -> None:
         # Also after the end: a watcher that missed the final status still learns of it.
