@@ -228,7 +228,7 @@ def test_a_recorder_killed_anywhere_leaves_a_bag_that_reindex_opens_to_every_rea
             rec = procs.node('recorder_node', f'output:={folder}', 'topics:=[odom]')
             watcher.spin_until(lambda: pub.get_subscription_count() > 0, 60, 'the recorder')
             file = folder / f'{folder.name}_0.mcap'
-            size = int(rng.uniform(2_000, 60_000))
+            size = int(rng.uniform(2_000, 200_000))
 
             def grown(file=file, size=size) -> bool:
                 # A depth-10 queue drops messages under a burst: publish until the file shows

@@ -7,8 +7,9 @@ A bag is a folder holding ``<name>_0.mcap`` and ``metadata.yaml`` (rosbag2 versi
   bytes), schema ``pkg/msg/Type`` of encoding ``ros2msg`` holding the full definition (the
   type's ``.msg``, then each nested type after a line of 80 ``=`` and ``MSG: pkg/Type``), and
   channel metadata ``offered_qos_profiles`` (YAML) and ``topic_type_hash`` (RIHS01);
-- log time is the recorder's clock (sim time in lockstep); chunked (256 KiB, zstd), with
-  statistics and summary sections written on close. After a SIGKILL every complete chunk is
+- log time is the recorder's clock (sim time in lockstep); chunked (768 KiB, the chunk size
+  of the MCAP library rosbag2 writes with; zstd), with statistics and summary sections
+  written on close. After a SIGKILL every complete chunk is
   still readable, and ``metadata.yaml`` (rewritten every few seconds) lags at most that long.
 
 A bag cut short (its recorder killed, the disk full) has no summary: :func:`read` streams it
@@ -43,7 +44,10 @@ from mcap.writer import Writer
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 
-CHUNK_SIZE = 256 * 1024
+CHUNK_SIZE = 768 * 1024
+# The writer keeps an index of every chunk for the summary (~0.7 kB of memory each): at 256 KiB
+# the twin's bag grew its recorder 2.7 MB an hour (3,900 chunks); a killed recorder loses at
+# most a chunk, about 3 s of the twin's topics at this size.
 LIBRARY = 'quad_sim recorder'
 """The MCAP header's library of the recorder's bags, which number each channel's messages from
 0 without a gap."""
