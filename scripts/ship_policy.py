@@ -128,10 +128,11 @@ def flow(value) -> str:
     return yaml.safe_dump(value, default_flow_style=True, width=1000).removesuffix('...\n').strip()
 
 
-def reshipped(args: argparse.Namespace, parser: argparse.ArgumentParser, changes: dict) -> dict:
+def reshipped(args: argparse.Namespace, parser: argparse.ArgumentParser,
+              changes: dict) -> tuple[dict, dict]:
     """For a shipped policy shipped again: what its record says it was shipped with, where the
     command line does not say otherwise (``args`` filled in), and the flight settings its
-    training did not have, those of the record with ``changes`` over them."""
+    training did not have, those of the record with ``changes`` over them; and the record."""
     record = json.loads((args.model.parent / PROVENANCE).read_text())
     if args.prior_hours:
         parser.error(f'--prior-hours: {args.model.parent} keeps the record of its training '
@@ -144,7 +145,7 @@ def reshipped(args: argparse.Namespace, parser: argparse.ArgumentParser, changes
     args.limit = args.limit or record.get('limits', [])
     args.profiles = args.profiles or record.get('profiles')
     args.robustness = args.robustness or record.get('robustness', False)
-    return merged(record.get('flown', {}), changes)
+    return merged(record.get('flown', {}), changes), record
 
 
 def training_record(runs: list[Path], shipped: int, prior_hours: float) -> dict:
@@ -174,12 +175,12 @@ def copy_policy(model: Path, out: Path, curve: Path | None) -> None:
             shutil.copy(source, out / name)
 
 
-def read_training(runs: list[Path], shipped: bool, steps: int, prior_hours: float, out: Path,
-                  interval: int) -> dict:
-    """The training record: a shipped policy's own, else the runs' (their training curve
-    drawn into ``out``)."""
-    if shipped:
-        return json.loads((runs[-1] / PROVENANCE).read_text())
+def read_training(runs: list[Path], shipped: dict | None, steps: int, prior_hours: float,
+                  out: Path, interval: int) -> dict:
+    """The training record: a shipped policy's own (``shipped``), else the runs' (their
+    training curve drawn into ``out``)."""
+    if shipped is not None:
+        return shipped
     plot_curve(runs, out / 'training_curve.png', steps,
                'environment steps' if interval == 1 else f'decisions ({interval} steps each)')
     return training_record(runs, steps, prior_hours)
@@ -274,8 +275,9 @@ def main() -> None:
         changes[field] = yaml.safe_load(value)
     # A shipped policy again (its folder has the record of its training), or a run's model.
     shipped = args.runs is None and (args.model.parent / PROVENANCE).is_file()
+    shipped_record = None
     if shipped:
-        changes = reshipped(args, parser, changes)
+        changes, shipped_record = reshipped(args, parser, changes)
     args.profiles = args.profiles or ['ideal', 'realistic']
     runs = args.runs or [args.model.parent if (args.model.parent / 'config.yaml').is_file()
                          else args.model.parent.parent]
@@ -333,7 +335,7 @@ Wilson intervals on the rates. `quad_train robustness --controller baseline {out
     interval = config.decision_interval
     trained = (f'{steps:,} environment steps' if interval == 1 else
                f'{steps:,} decisions of {interval} steps ({steps * interval:,} simulator steps)')
-    record = read_training(runs, shipped, steps, args.prior_hours, out, interval)
+    record = read_training(runs, shipped_record, steps, args.prior_hours, out, interval)
     record |= {'steps': steps, 'flown': changes, 'history': args.history,
                'limits': args.limit, 'profiles': args.profiles, 'robustness': args.robustness}
     (out / PROVENANCE).write_text(json.dumps(record, indent=2, ensure_ascii=False) + '\n')
