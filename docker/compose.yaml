@@ -16,7 +16,7 @@ x-node: &node
 services:
   recorder:
     <<: *node
-    command: ros2 run quad_sim recorder_node --ros-args -p output:=/runs/compose/bag -p use_sim_time:=true
+    command: ros2 run quad_sim recorder_node --ros-args -p output:=/runs/compose/bag -p max_bag_duration:=600.0 -p use_sim_time:=true
     volumes: ["../runs:/runs"]
   path:
     <<: *node

@@ -8,6 +8,7 @@ that slipped through, or a hang."""
 
 import contextlib
 import dataclasses
+import io
 import math
 import signal
 import tempfile
@@ -21,6 +22,8 @@ from hypothesis import given
 from hypothesis import settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from mcap.records import Footer
+from mcap.stream_reader import StreamReader
 from rclpy.serialization import deserialize_message
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Header
@@ -643,7 +646,7 @@ def written(tmp_path_factory):
             records.append(bag.Record(topics.ODOM, ODOMETRY, 10_000_000 * k, data))
         writer.close()
     assert bag.read(folder).records == records
-    return Written(bag.mcap_file(folder).read_bytes(), records)
+    return Written(bag.mcap_files(folder)[0].read_bytes(), records)
 
 
 def read_and_reindex(tmp: Path, data: bytes, written_records: list) -> None:
@@ -771,6 +774,22 @@ def test_a_lidar_grid_of_absurd_size_is_a_clear_error():
             lidar.LidarConfig(**{field: 10**7})
 
 
+def test_a_bag_whose_summary_is_corrupt_reads_from_its_data_and_reindexes(tmp_path, written):
+    folder = tmp_path / 'bag'
+    folder.mkdir()
+    start = next(r for r in StreamReader(io.BytesIO(written.data)).records
+                 if isinstance(r, Footer)).summary_start
+    data = bytearray(written.data)
+    name = data.index(b'nav_msgs/msg/Odometry', start)  # the summary's copy of the schema
+    data[name] ^= 0x01
+    (folder / 'bag_0.mcap').write_bytes(bytes(data))
+    contents = bag.read(folder)
+    assert not contents.complete and contents.records == written.records
+    contents, (cut,) = bag.reindex(folder)
+    assert contents.complete and contents.records == written.records
+    assert cut.read_bytes() == bytes(data)
+
+
 def test_reindex_keeps_the_cut_file_until_the_new_one_is_whole(tmp_path, written):
     folder = tmp_path / 'cut'
     folder.mkdir()
@@ -781,6 +800,6 @@ def test_reindex_keeps_the_cut_file_until_the_new_one_is_whole(tmp_path, written
         bag.reindex(folder)
     assert file.read_bytes() == written.data[: len(written.data) // 2]  # left as it was
     (folder / 'cut_0.mcap.cut').unlink()
-    contents, cut = bag.reindex(folder)
+    contents, (cut,) = bag.reindex(folder)
     assert cut.read_bytes() == written.data[: len(written.data) // 2]
     assert contents.complete and contents.records == written.records[: len(contents.records)]

@@ -42,7 +42,8 @@ def test_a_policy_flies_its_flight_config_in_every_node(monkeypatch):
     realtime = {n.executable: n.parameters
                 for n in graph.nodes(graph.Options(mode='realtime', record='bag'))}
     assert 'busy_poll' not in realtime['sim_node'] and 'busy_poll' not in realtime['policy_node']
-    assert realtime['recorder_node'] == {'output': 'bag', 'use_sim_time': False}
+    assert realtime['recorder_node'] == {'output': 'bag', 'max_bag_duration': 600.0,
+                                         'use_sim_time': False}
     assert realtime['sim_node']['odom_subscribers'] == 2
     assert realtime['sim_node']['truth_subscribers'] == 2
     # use_sim_time: every node, or none, where the user says so.

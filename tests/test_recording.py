@@ -14,6 +14,9 @@ from foxglove_client import collect
 from foxglove_client import connect
 from foxglove_client import free_port
 from mcap.reader import make_reader
+from mcap.records import Footer
+from mcap.stream_reader import StreamReader
+from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores
 from rosbags.typesys import get_typestore
@@ -22,6 +25,7 @@ from quad_sim.core import frames
 from quad_sim.ros import bag
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import topics
+from quad_sim.ros import wire
 from quad_sim.ros.foxglove_view import TOPICS
 from ros_harness import Processes
 from ros_harness import Watcher
@@ -33,7 +37,8 @@ EXECUTABLES = ('sim_node', 'path_node', 'lidar_node', 'policy_node', 'recorder_n
 
 @pytest.fixture(scope='module')
 def recorded(tmp_path_factory):
-    """One short lockstep episode among obstacles, recorded."""
+    """One short lockstep episode among obstacles, recorded, split every 0.5 s of sim time
+    (so that every reader here reads a bag of several files)."""
     tmp = tmp_path_factory.mktemp('rec')
     config = tmp / 'sim.yaml'
     config.write_text('reward: {max_steps: 200}\n')
@@ -41,7 +46,8 @@ def recorded(tmp_path_factory):
     try:
         twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario',
                             '3d-obstacles', '--seed', '2', '--config', str(config),
-                            '--record', str(tmp / 'bag'), '--timeout', '150'])
+                            '--record', str(tmp / 'bag'), '--record-split', '0.5',
+                            '--timeout', '150'])
         out, _ = twin.communicate(timeout=180)
         assert twin.returncode == 0, out
     finally:
@@ -52,7 +58,9 @@ def recorded(tmp_path_factory):
 def test_bag_has_rosbag2_metadata_v9(recorded):
     info = yaml.safe_load((recorded / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
-    assert info['relative_file_paths'] == ['bag_0.mcap']
+    assert info['relative_file_paths'] == [f'bag_{k}.mcap' for k in range(len(info['files']))]
+    assert len(info['files']) >= 4  # 2 s of sim time
+    assert [f.name for f in bag.mcap_files(recorded)] == info['relative_file_paths']
     topics = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
     assert set(topics) >= {'/odom', '/scan', '/cmd/action', '/path', '/obstacles',
                            '/episode/status', '/clock', '/start_pose'}
@@ -105,9 +113,11 @@ def test_bag_has_the_transforms_at_every_odometry_stamp_for_every_reader(recorde
         decoded = {t: [typestore.deserialize_cdr(raw, c.msgtype)
                        for c, _, raw in reader.messages() if c.topic == t]
                    for t in ('/tf', '/tf_static', '/ground_truth')}
-    with open(bag.mcap_file(recorded), 'rb') as f:
-        seeking = [typestore.deserialize_cdr(m.data, s.name) for s, _, m in
-                   make_reader(f).iter_messages(topics=['/tf'])]
+    seeking = []
+    for file in bag.mcap_files(recorded):
+        with open(file, 'rb') as f:
+            seeking += [typestore.deserialize_cdr(m.data, s.name) for s, _, m in
+                        make_reader(f).iter_messages(topics=['/tf'])]
     assert len(seeking) == len(decoded['/tf']) > 200
     (mount,) = decoded['/tf_static']
     assert [(t.header.frame_id, t.child_frame_id) for t in mount.transforms] == [
@@ -201,16 +211,119 @@ def test_replay_plays_a_bag_into_the_live_view(recorded):
 
 
 def _every_reader_count(folder: Path) -> dict[str, int]:
-    """Messages each reader finds: the project's, the mcap seeking reader's, rosbags' and
-    metadata.yaml's (rosbag2's index of the bag)."""
-    file = bag.mcap_file(folder)
-    with open(file, 'rb') as f:
-        seeking = sum(1 for _ in make_reader(f).iter_messages())
+    """Messages each reader finds: the project's, the mcap seeking reader's (file by file),
+    rosbags' and metadata.yaml's (rosbag2's index of the bag)."""
+    seeking = 0
+    for file in bag.mcap_files(folder):
+        with open(file, 'rb') as f:
+            seeking += sum(1 for _ in make_reader(f).iter_messages())
     with RosbagsReader(folder) as reader:
         rosbags = sum(1 for _ in reader.messages())
     info = yaml.safe_load((folder / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     return {'ours': len(bag.read(folder).records), 'seeking': seeking, 'rosbags': rosbags,
             'metadata': info['message_count']}
+
+
+def _split_bag(folder: Path) -> list[bag.Record]:
+    """A bag of 3.5 s of odometry at 100 Hz and one status at its start, split every second
+    of log time into four files; the records written."""
+    writer = bag.BagWriter(folder, max_duration_ns=1_000_000_000)
+    writer.add_topic(topics.STATUS, 'diagnostic_msgs/msg/DiagnosticStatus', [topics.LATCHED])
+    writer.add_topic(topics.ODOM, 'nav_msgs/msg/Odometry', [topics.STREAM])
+    status = serialize_message(conv.DiagnosticStatus(name='episode'))
+    writer.write(topics.STATUS, status, 0)
+    written = [bag.Record(topics.STATUS, 'diagnostic_msgs/msg/DiagnosticStatus', 0, status)]
+    x = np.zeros(13)
+    x[3] = 1.0
+    for k in range(350):
+        x[0] = 0.01 * k
+        data = wire.odometry(x, (0, 10_000_000 * k))
+        writer.write(topics.ODOM, data, 10_000_000 * k)
+        written.append(bag.Record(topics.ODOM, 'nav_msgs/msg/Odometry', 10_000_000 * k, data))
+    writer.close()
+    return written
+
+
+def test_a_split_bag_opens_file_by_file_and_whole_in_every_reader(tmp_path):
+    folder = tmp_path / 'split'
+    written = _split_bag(folder)
+    files = bag.mcap_files(folder)
+    assert [f.name for f in files] == [f'split_{k}.mcap' for k in range(4)]
+    # Each file opens on its own in the seeking reader: its own schemas, channels, summary,
+    # and sequence numbers from 0.
+    for k, file in enumerate(files):
+        with open(file, 'rb') as f:
+            messages = list(make_reader(f).iter_messages())
+        odom = [m for _, c, m in messages if c.topic == topics.ODOM]
+        assert [m.log_time for m in odom] == [10_000_000 * i for i in
+                                              range(100 * k, min(100 * k + 100, 350))]
+        assert [m.sequence for m in odom] == list(range(len(odom)))
+        assert len(messages) == len(odom) + (k == 0)  # the status in the first file only
+    info = yaml.safe_load((folder / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['relative_file_paths'] == [f.name for f in files]
+    assert [f['message_count'] for f in info['files']] == [101, 100, 100, 50]
+    assert [f['starting_time']['nanoseconds_since_epoch'] for f in info['files']] == [
+        0, 1_000_000_000, 2_000_000_000, 3_000_000_000]
+    assert [f['duration']['nanoseconds'] for f in info['files']] == [990_000_000] * 3 + [
+        490_000_000]
+    assert info['message_count'] == 351 and info['duration']['nanoseconds'] == 3_490_000_000
+    contents = bag.read(folder)
+    assert contents.complete and contents.records == written
+    with RosbagsReader(folder) as reader:
+        assert [(c.topic, t, raw) for c, t, raw in reader.messages()] == [
+            (r.topic, r.log_time_ns, r.data) for r in written]
+    # A complete bag is left as it is.
+    before = {f: f.read_bytes() for f in folder.iterdir()}
+    assert bag.reindex(folder)[1] == []
+    assert {f: f.read_bytes() for f in folder.iterdir()} == before
+
+
+def test_a_split_bag_cut_short_loses_only_its_last_files_open_chunk(tmp_path):
+    folder = tmp_path / 'split'
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(bag, 'CHUNK_SIZE', 4096)
+        written = _split_bag(folder)
+    last = bag.mcap_files(folder)[-1]
+    with open(last, 'rb') as f:
+        (footer,) = [r for r in StreamReader(f).records if isinstance(r, Footer)]
+    last.write_bytes(last.read_bytes()[: footer.summary_start * 3 // 4])  # amid its chunks
+    contents = bag.read(folder)
+    assert not contents.complete
+    kept = len(contents.records)
+    assert 301 < kept < 351 and contents.records == written[:kept]
+    assert bag.reindex(folder)[1] == [last.with_name(last.name + '.cut')]
+    counts = _every_reader_count(folder)
+    assert set(counts.values()) == {kept}, counts
+    info = yaml.safe_load((folder / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert [f['message_count'] for f in info['files']] == [101, 100, 100, kept - 301]
+
+
+def test_a_split_bag_cut_as_its_next_file_began_loses_nothing(tmp_path):
+    folder = tmp_path / 'split'
+    written = _split_bag(folder)
+    (folder / 'split_4.mcap').write_bytes(b'')  # killed before the new file's header
+    contents = bag.read(folder)
+    assert not contents.complete and contents.records == written
+    assert bag.reindex(folder)[1] == [folder / 'split_4.mcap.cut']
+    assert set(_every_reader_count(folder).values()) == {351}
+    assert bag.read(folder).complete
+
+
+def test_a_bag_splits_by_size_as_chunks_reach_the_disk(tmp_path):
+    folder = tmp_path / 'sized'
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(bag, 'CHUNK_SIZE', 4096)
+        writer = bag.BagWriter(folder, max_size=20_000)
+        writer.add_topic(topics.ODOM, 'nav_msgs/msg/Odometry', [topics.STREAM])
+        rng = np.random.default_rng(0)
+        for k in range(2000):  # random states: chunks that compress little
+            writer.write(topics.ODOM, wire.odometry(rng.normal(size=13), (0, k)), k)
+        writer.close()
+    sizes = [f.stat().st_size for f in bag.mcap_files(folder)]
+    assert len(sizes) > 3
+    # Each file but the last closed at the first chunk past the size, plus its summary.
+    assert all(20_000 <= s < 20_000 + 2 * 4096 for s in sizes[:-1]), sizes
+    assert len(bag.read(folder).records) == 2000
 
 
 def test_a_recorder_killed_anywhere_leaves_a_bag_that_reindex_opens_to_every_reader(
@@ -223,19 +336,20 @@ def test_a_recorder_killed_anywhere_leaves_a_bag_that_reindex_opens_to_every_rea
         x = np.zeros(13)
         x[3] = 1.0
         sent = itertools.count()
-        for kill in range(5):  # killed at a random size: from inside the first chunk to a few
+        split_into = []
+        for kill in range(6):  # killed at a random size: from inside the first chunk to a few
             folder = tmp_path / f'killed{kill}'
-            rec = procs.node('recorder_node', f'output:={folder}', 'topics:=[odom]')
+            split = ['max_bag_size:=40000'] if kill % 2 else []  # and a bag split in files
+            rec = procs.node('recorder_node', f'output:={folder}', 'topics:=[odom]', *split)
             watcher.spin_until(lambda: pub.get_subscription_count() > 0, 60, 'the recorder')
-            file = folder / f'{folder.name}_0.mcap'
             size = int(rng.uniform(2_000, 200_000))
 
-            def grown(file=file, size=size) -> bool:
-                # A depth-10 queue drops messages under a burst: publish until the file shows
+            def grown(folder=folder, size=size) -> bool:
+                # A depth-10 queue drops messages under a burst: publish until the files show
                 # the size.
                 for k in itertools.islice(sent, 100):
                     pub.publish(conv.state_to_odometry(x, conv.to_time(k * 0.01)))
-                return file.exists() and file.stat().st_size > size
+                return sum(f.stat().st_size for f in folder.glob('*.mcap')) > size
 
             watcher.spin_until(grown, 120, f'{size} bytes on disk')
             os.killpg(rec.pid, 9)
@@ -245,21 +359,24 @@ def test_a_recorder_killed_anywhere_leaves_a_bag_that_reindex_opens_to_every_rea
             assert not cut.complete
             stamps = [conv.from_time(r.message().header.stamp) for r in cut.records]
             assert stamps == sorted(stamps)
-            with open(file, 'rb') as f:  # the stock seeking reader finds nothing before
+            files = bag.mcap_files(folder)
+            split_into.append(len(files) if split else 0)
+            with open(files[-1], 'rb') as f:  # the stock seeking reader finds nothing before
                 with pytest.raises(Exception):  # noqa: B017 (it raises many types)
                     list(make_reader(f).iter_messages())
             run = subprocess.run([sys.executable, '-m', 'quad_sim.ros.reindex', str(folder)],
                                  capture_output=True, text=True, timeout=120)
             assert run.returncode == 0, run.stderr
-            assert (folder / f'{file.name}.cut').is_file()
+            assert (folder / f'{files[-1].name}.cut').is_file()
             counts = _every_reader_count(folder)
             assert set(counts.values()) == {len(cut.records)}, counts
             assert bag.read(folder).complete
             # Reindexing a complete bag leaves it as it is.
-            before = file.read_bytes()
+            before = {f: f.read_bytes() for f in folder.iterdir()}
             assert subprocess.run([sys.executable, '-m', 'quad_sim.ros.reindex', str(folder)],
                                   capture_output=True, timeout=120).returncode == 0
-            assert file.read_bytes() == before
+            assert {f: f.read_bytes() for f in folder.iterdir()} == before
+        assert max(split_into) > 1, split_into
     finally:
         procs.stop_all()
         watcher.close()

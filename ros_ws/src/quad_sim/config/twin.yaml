@@ -7,6 +7,10 @@ recorder_node:
     output: runs/bag
     # topics to record (the types of topics the twin does not publish come from the graph)
     topics: [path, obstacles, start_pose, odom, ground_truth, scan, cmd/rotor_forces, cmd/action, episode/status, /clock]
+    # split the bag into a new file once the current one spans this many seconds of log time, as ros2 bag record's --max-bag-duration (0: never)
+    max_bag_duration: 600.0
+    # split the bag into a new file once the current one holds this many bytes, as ros2 bag record's --max-bag-size (0: never)
+    max_bag_size: 0
     # log time from /clock (lockstep)
     use_sim_time: true
 path_node:

@@ -1,7 +1,7 @@
 """rosbag2-compatible MCAP bags, written with the ``mcap`` package and read back.
 
-A bag is a folder holding ``<name>_0.mcap`` and ``metadata.yaml`` (rosbag2 version 9), as
-``ros2 bag record -s mcap`` writes it:
+A bag is a folder holding ``<name>_0.mcap`` (and ``<name>_1.mcap``... where it is split) and
+``metadata.yaml`` (rosbag2 version 9), as ``ros2 bag record -s mcap`` writes it:
 
 - MCAP profile ``ros2``; one channel per topic, message encoding ``cdr`` (rclpy's serialised
   bytes), schema ``pkg/msg/Type`` of encoding ``ros2msg`` holding the full definition (the
@@ -10,28 +10,35 @@ A bag is a folder holding ``<name>_0.mcap`` and ``metadata.yaml`` (rosbag2 versi
 - log time is the recorder's clock (sim time in lockstep); chunked (768 KiB, the chunk size
   of the MCAP library rosbag2 writes with; zstd), with statistics and summary sections
   written on close. After a SIGKILL every complete chunk is
-  still readable, and ``metadata.yaml`` (rewritten every few seconds) lags at most that long.
+  still readable, and ``metadata.yaml`` (rewritten every few seconds) lags at most that long;
+- split, as ``ros2 bag record --max-bag-duration/--max-bag-size`` splits, into files that
+  each open on their own (each with its schemas, channels and summary; message sequence
+  numbers count from 0 in each file). The writer keeps a file's chunk index in memory until
+  the file closes, so a long recording that is not split grows its recorder (~0.7 kB a chunk,
+  about 1 MB an hour of the twin).
 
-A bag cut short (its recorder killed, the disk full) has no summary: :func:`read` streams it
-and says so (``Contents.complete``), and :func:`reindex` (the ``reindex`` command) rewrites it
-with a summary and a ``metadata.yaml`` of what it holds, after which every reader (rosbags,
-the ``mcap`` seeking reader, rosbag2) opens it.
+A bag cut short (its recorder killed, the disk full) has a last file with no summary:
+:func:`read` streams it and says so (``Contents.complete``), and :func:`reindex` (the
+``reindex`` command) rewrites that file with a summary and ``metadata.yaml`` with what the bag
+holds, after which every reader (rosbags, the ``mcap`` seeking reader, rosbag2) opens it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import json
 import os
+import re
 import sys
 import time
-from dataclasses import dataclass
-from dataclasses import field
+import zlib
 from pathlib import Path
 from typing import Any
 
 import yaml
 from mcap.records import Channel
+from mcap.records import DataEnd
 from mcap.records import Footer
 from mcap.records import Header
 from mcap.records import McapRecord
@@ -135,8 +142,9 @@ def qos_to_dict(qos: QoSProfile) -> dict[str, Any]:
     }
 
 
-@dataclass
+@dataclasses.dataclass
 class _Topic:
+    name: str
     channel: int
     type_name: str
     type_hash: str
@@ -144,18 +152,37 @@ class _Topic:
     count: int = 0
 
 
-def write_metadata(file: Path, topics: dict[str, _Topic], first_ns: int, last_ns: int) -> None:
-    """``metadata.yaml`` (rosbag2 version 9) beside the bag's MCAP ``file``, for ``topics``
-    (name: channel, type, hash, QoS and message count) logged from ``first_ns`` to
-    ``last_ns``; written atomically, never half a file."""
-    duration = max(0, last_ns - first_ns)
-    count = sum(t.count for t in topics.values())
-    info = {
+@dataclasses.dataclass
+class _File:
+    """One MCAP file of a bag: its name, and the log times and count of its messages."""
+
+    name: str
+    first_ns: int | None = None
+    last_ns: int = 0
+    count: int = 0
+
+    def add(self, log_time_ns: int) -> None:
+        self.first_ns = log_time_ns if self.first_ns is None else min(self.first_ns,
+                                                                        log_time_ns)
+        self.last_ns = max(self.last_ns, log_time_ns)
+        self.count += 1
+
+
+def _metadata(topics: dict[str, _Topic], files: list[_File]) -> dict:
+    """``rosbag2_bagfile_information`` (version 9) of a bag of ``files`` holding ``topics``
+    (name: channel, type, hash, QoS and message count)."""
+    def span(first: int | None, last: int) -> dict:
+        return {'starting_time': {'nanoseconds_since_epoch': first or 0},
+                'duration': {'nanoseconds': max(0, last - (first or 0))}}
+
+    firsts = [f.first_ns for f in files if f.first_ns is not None]
+    whole = span(min(firsts, default=None), max((f.last_ns for f in files), default=0))
+    return {
         'version': 9,
         'storage_identifier': 'mcap',
-        'duration': {'nanoseconds': duration},
-        'starting_time': {'nanoseconds_since_epoch': first_ns},
-        'message_count': count,
+        'duration': whole['duration'],
+        'starting_time': whole['starting_time'],
+        'message_count': sum(t.count for t in topics.values()),
         'topics_with_message_count': [
             {'topic_metadata': {'name': name, 'type': t.type_name,
                                 'serialization_format': 'cdr',
@@ -166,81 +193,123 @@ def write_metadata(file: Path, topics: dict[str, _Topic], first_ns: int, last_ns
         ],
         'compression_format': '',
         'compression_mode': '',
-        'relative_file_paths': [file.name],
-        'files': [{'path': file.name,
-                   'starting_time': {'nanoseconds_since_epoch': first_ns},
-                   'duration': {'nanoseconds': duration}, 'message_count': count}],
+        'relative_file_paths': [f.name for f in files],
+        'files': [{'path': f.name, **span(f.first_ns, f.last_ns), 'message_count': f.count}
+                  for f in files],
         'custom_data': {},
         'ros_distro': 'jazzy',
     }
-    text = yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False)
-    tmp = file.with_name('metadata.yaml.tmp')
+
+
+def write_metadata(folder: Path, topics: dict[str, _Topic], files: list[_File]) -> None:
+    """``metadata.yaml`` of the bag ``folder`` (see :func:`_metadata`); written atomically,
+    never half a file."""
+    text = yaml.safe_dump({'rosbag2_bagfile_information': _metadata(topics, files)},
+                          sort_keys=False)
+    tmp = folder / 'metadata.yaml.tmp'
     tmp.write_text(text)
-    tmp.replace(file.with_name('metadata.yaml'))
+    tmp.replace(folder / 'metadata.yaml')
 
 
-@dataclass
+@dataclasses.dataclass
 class BagWriter:
-    """Write one bag folder; ``close()`` finalises it (call it from signal handling too)."""
+    """Write one bag folder, split into a new file once the current one spans
+    ``max_duration_ns`` of log time or holds ``max_size`` bytes (0: never; the size is checked
+    as chunks reach the disk, so a file ends up to a chunk over it); ``close()`` finalises it
+    (call it from signal handling too)."""
 
     folder: Path
-    topics: dict[str, _Topic] = field(default_factory=dict)
+    max_duration_ns: int = 0
+    max_size: int = 0
+    topics: dict[str, _Topic] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.folder = Path(self.folder)
+        if self.max_duration_ns < 0 or self.max_size < 0:
+            raise ValueError(f'a bag split needs max_duration_ns and max_size >= 0 (0: none), '
+                             f'not {self.max_duration_ns} and {self.max_size}')
         if self.folder.exists() and any(self.folder.iterdir()):
             raise FileExistsError(f'bag folder {self.folder} exists and is not empty')
         self.folder.mkdir(parents=True, exist_ok=True)
-        self.file = self.folder / f'{self.folder.name}_0.mcap'
+        self.files: list[_File] = []
+        self._definitions: dict[str, tuple[str, str]] = {}
+        self._metadata_wall = 0.0
+        self.closed = False
+        self._open()
+
+    @property
+    def file(self) -> Path:
+        """The MCAP file being written."""
+        return self.folder / self.files[-1].name
+
+    def _open(self) -> None:
+        self.files.append(_File(f'{self.folder.name}_{len(self.files)}.mcap'))
         self._stream = open(self.file, 'wb')
         self._writer = Writer(self._stream, chunk_size=CHUNK_SIZE,
                               compression=CompressionType.ZSTD)
         self._writer.start(profile='ros2', library=LIBRARY)
         self._schemas: dict[str, int] = {}
-        self.first_ns: int | None = None
-        self.last_ns = 0
-        self._metadata_wall = 0.0
-        self.closed = False
+        self._sequence: dict[str, int] = {}
+        for topic in self.topics.values():
+            self._register(topic)
+        self._stream.flush()  # the header on disk: a file cut from here on opens
         self.write_metadata()
+
+    def _register(self, topic: _Topic) -> None:
+        """``topic``'s schema and channel in the current file."""
+        if topic.type_name not in self._schemas:
+            self._schemas[topic.type_name] = self._writer.register_schema(
+                topic.type_name, 'ros2msg', self._definitions[topic.type_name][0].encode())
+        topic.channel = self._writer.register_channel(
+            topic.name, 'cdr', self._schemas[topic.type_name],
+            {'offered_qos_profiles': yaml.safe_dump(topic.qos, sort_keys=False),
+             'topic_type_hash': topic.type_hash},
+        )
+        self._sequence[topic.name] = 0
 
     def add_topic(self, topic: str, type_name: str, qos: list[QoSProfile]) -> None:
         if topic in self.topics:
             return
-        definition, type_hash = message_definition(type_name)
-        if type_name not in self._schemas:
-            self._schemas[type_name] = self._writer.register_schema(
-                type_name, 'ros2msg', definition.encode())
-        profiles = [qos_to_dict(q) for q in qos]
-        channel = self._writer.register_channel(
-            topic, 'cdr', self._schemas[type_name],
-            {'offered_qos_profiles': yaml.safe_dump(profiles, sort_keys=False),
-             'topic_type_hash': type_hash},
-        )
-        self.topics[topic] = _Topic(channel, type_name, type_hash, profiles)
+        if type_name not in self._definitions:
+            self._definitions[type_name] = message_definition(type_name)
+        self.topics[topic] = _Topic(topic, -1, type_name, self._definitions[type_name][1],
+                                    [qos_to_dict(q) for q in qos])
+        self._register(self.topics[topic])
 
     def write(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        current = self.files[-1]
+        if current.count and (
+                (self.max_duration_ns and log_time_ns - current.first_ns >= self.max_duration_ns)
+                or (self.max_size and self._stream.tell() >= self.max_size)):
+            self._finish()
+            self._open()
+            current = self.files[-1]
         t = self.topics[topic]
-        self._writer.add_message(t.channel, log_time_ns, data, log_time_ns, t.count)
+        self._writer.add_message(t.channel, log_time_ns, data, log_time_ns,
+                                 self._sequence[topic])
+        self._sequence[topic] += 1
         t.count += 1
-        self.first_ns = log_time_ns if self.first_ns is None else min(self.first_ns, log_time_ns)
-        self.last_ns = max(self.last_ns, log_time_ns)
+        current.add(log_time_ns)
         if time.monotonic() - self._metadata_wall > METADATA_PERIOD_S:
             self.write_metadata()
 
     def write_metadata(self) -> None:
         self._metadata_wall = time.monotonic()
-        write_metadata(self.file, self.topics, self.first_ns or 0, self.last_ns)
+        write_metadata(self.folder, self.topics, self.files)
+
+    def _finish(self) -> None:
+        self._writer.finish()
+        self._stream.close()
 
     def close(self) -> None:
         if self.closed:
             return
         self.closed = True
-        self._writer.finish()
-        self._stream.close()
+        self._finish()
         self.write_metadata()
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Record:
     topic: str
     type_name: str
@@ -251,19 +320,24 @@ class Record:
         return deserialize_message(self.data, message_class(self.type_name))
 
 
-def mcap_file(bag: str | Path) -> Path:
-    """The MCAP file of a bag folder (or the file itself); a clear error if there is none."""
+def mcap_files(bag: str | Path) -> list[Path]:
+    """The MCAP files of a bag folder in the order they were written (``<name>_0.mcap``,
+    ``<name>_1.mcap``...), or the file itself; a clear error if there is none."""
     bag = Path(bag)
     if bag.is_file():
-        return bag
-    files = sorted(bag.glob('*.mcap')) if bag.is_dir() else []
+        return [bag]
+    files = list(bag.glob('*.mcap')) if bag.is_dir() else []
     if not files:
         raise FileNotFoundError(f'no bag (an .mcap file or a folder holding one) at {bag}')
-    return files[0]
+
+    def index(file: Path) -> tuple[int, str]:
+        number = re.search(r'_(\d+)\.mcap$', file.name)
+        return (int(number.group(1)) if number else -1, file.name)
+
+    return sorted(files, key=index)
 
 
-
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Contents:
     """What a bag holds."""
 
@@ -271,27 +345,37 @@ class Contents:
     """Its messages in log-time order."""
     channels: dict[str, dict[str, str]]
     """Each topic's channel metadata (``offered_qos_profiles``, ``topic_type_hash``)."""
+    types: dict[str, str]
+    """Each topic's type, ``pkg/msg/Type``."""
     complete: bool
-    """The file has its summary: the recorder closed it. False: it was cut short, and only
+    """Every file has its summary: the recorder closed it. False: it was cut short, and only
     the messages of its complete chunks are here."""
 
 
 def _stream(file: Path) -> list[McapRecord]:
-    """The records of an MCAP file up to where it is cut, chunks opened and their CRCs
-    checked, and, in the recorder's bags (:data:`LIBRARY`), up to the first gap in a
-    channel's message sequence: a chunk lost to a corrupt record type (another writer may
-    number its messages otherwise).
+    """The records of an MCAP file's data section up to where it is cut, chunks opened and
+    their CRCs checked, and, in the recorder's bags (:data:`LIBRARY`), up to the first gap in
+    a channel's message sequence: a chunk lost to a corrupt record type (another writer may
+    number its messages otherwise). Then its footer, if it has a summary whose CRC matches:
+    the summary's own copies of schemas and channels are not read (a corrupt one would rename
+    what the data section holds), and a file whose summary does not match reads as cut.
 
     Raises:
         ValueError: a chunk whose CRC does not match (corrupt, not cut).
     """
     records: list[McapRecord] = []
     expected: dict[int, int] = {}
-    ours = False
+    ours = data_ended = False
+    footer = None
     with open(file, 'rb') as f:
         try:
             for record in StreamReader(f, record_size_limit=1 << 30,
                                        validate_crcs=True).records:
+                if isinstance(record, Footer):
+                    footer = record
+                if data_ended:
+                    continue
+                data_ended = isinstance(record, DataEnd)
                 if isinstance(record, Header):
                     ours = record.library == LIBRARY
                 if ours and isinstance(record, Message):
@@ -305,7 +389,21 @@ def _stream(file: Path) -> list[McapRecord]:
             raise ValueError(f'corrupt bag {file}: {err}') from None
         except Exception:  # noqa: BLE001 (the mcap reader raises many types at a cut)
             pass
+        if data_ended and footer is not None and _summary_intact(f, footer):
+            records.append(footer)
     return records
+
+
+def _summary_intact(f, footer: Footer) -> bool:
+    """Whether the summary a footer points at is there and matches its CRC (MCAP: the bytes
+    from the summary's start through the footer's ``summary_offset_start``)."""
+    end = f.seek(0, os.SEEK_END) - len(b'\x89MCAP0\r\n') - 4  # the closing magic, the CRC
+    if not 0 < footer.summary_start <= end:
+        return False
+    if footer.summary_crc == 0:  # a writer that computes none
+        return True
+    f.seek(footer.summary_start)
+    return zlib.crc32(f.read(end - footer.summary_start)) == footer.summary_crc
 
 
 def _has_summary(records: list[McapRecord]) -> bool:
@@ -322,17 +420,7 @@ def _header(file: Path, records: list[McapRecord], doing: str) -> Header:
     return header
 
 
-def read(bag: str | Path, topics: set[str] | None = None) -> Contents:
-    """Every message of a bag (optionally only ``topics``), complete or cut short (then the
-    messages of its complete chunks).
-
-    Raises:
-        FileNotFoundError: no bag there.
-        ValueError: a file that is not an MCAP bag (says why).
-    """
-    file = mcap_file(bag)
-    records = _stream(file)
-    _header(file, records, 'read')
+def _contents(records: list[McapRecord], topics: set[str] | None = None) -> Contents:
     schemas = {r.id: r.name for r in records if isinstance(r, Schema)}
     channels = {r.id: r for r in records if isinstance(r, Channel)}
     out = []
@@ -340,56 +428,135 @@ def read(bag: str | Path, topics: set[str] | None = None) -> Contents:
         c = channels.get(r.channel_id) if isinstance(r, Message) else None
         if c is not None and (topics is None or c.topic in topics):
             out.append(Record(c.topic, schemas.get(c.schema_id, ''), r.log_time, r.data))
-    out.sort(key=lambda r: r.log_time_ns)
     return Contents(out, {c.topic: dict(c.metadata) for c in channels.values()},
+                    {c.topic: schemas.get(c.schema_id, '') for c in channels.values()},
                     _has_summary(records))
 
 
-def reindex(bag: str | Path) -> tuple[Contents, Path | None]:
-    """Rewrite a bag cut short so that every reader opens it: its MCAP file anew with every
-    schema, channel and message of its complete chunks and a summary, and ``metadata.yaml``
-    of what it holds. The cut file is kept beside it as ``<file>.cut``, so nothing is lost. A
-    complete bag is left as it is.
+def _begun(files: list[Path], k: int, records: list[McapRecord]) -> bool:
+    """Whether the ``k``-th file is one the recorder had only begun when it was cut: the last
+    of a split bag, with not even its header on disk yet (it holds nothing)."""
+    return 0 < k == len(files) - 1 and not any(isinstance(r, Header) for r in records)
 
-    Returns:
-        the bag's contents and the kept cut file (None: the bag was complete).
+
+def _read_files(bag: str | Path, doing: str, topics: set[str] | None = None
+                ) -> list[tuple[Path, list[McapRecord], Contents]]:
+    """Each file of a bag: its path, records and contents (a file only begun: none, cut)."""
+    files = mcap_files(bag)
+    out = []
+    for k, file in enumerate(files):
+        records = _stream(file)
+        if _begun(files, k, records):
+            out.append((file, records, Contents([], {}, {}, False)))
+            continue
+        _header(file, records, doing)
+        out.append((file, records, _contents(records, topics)))
+    return out
+
+
+def _merge(parts: list[Contents]) -> Contents:
+    records = sorted((r for p in parts for r in p.records), key=lambda r: r.log_time_ns)
+    return Contents(records, {k: v for p in parts for k, v in p.channels.items()},
+                    {k: v for p in parts for k, v in p.types.items()},
+                    all(p.complete for p in parts))
+
+
+def read(bag: str | Path, topics: set[str] | None = None) -> Contents:
+    """Every message of a bag, all its files (optionally only ``topics``), complete or cut
+    short (then the messages of its complete chunks).
+
+    Raises:
+        FileNotFoundError: no bag there.
+        ValueError: a file that is not an MCAP bag (says why).
     """
-    file = mcap_file(bag)
-    records = _stream(file)
-    if _has_summary(records):
-        return read(file), None
+    return _merge([contents for _, _, contents in _read_files(bag, 'read', topics)])
+
+
+def _set_aside(file: Path) -> Path:
+    """Where a cut ``file`` is kept: ``<file>.cut``, which must not be there yet."""
     cut = file.with_name(file.name + '.cut')
     if cut.exists():
         raise ValueError(f'cannot reindex {file}: {cut.name} is there already (an earlier '
                          'reindex that did not finish?): move it away first')
+    return cut
+
+
+def _rewrite(file: Path, records: list[McapRecord]) -> Path:
+    """Rewrite the cut ``file`` with every schema, channel and message of its complete chunks
+    and a summary; the cut file is kept beside it (returned), replaced only once the new one
+    is whole."""
+    cut = _set_aside(file)
     header = _header(file, records, 'reindex')
     new = file.with_name(file.name + '.new')
-    topics: dict[str, _Topic] = {}
-    by_channel: dict[int, _Topic] = {}
-    schemas: dict[int, tuple[int, str]] = {}
-    first, last = None, 0
-    with open(new, 'wb') as out:  # the cut file stays until the new one is whole
+    channels: dict[int, int] = {}
+    schemas: dict[int, int] = {}
+    with open(new, 'wb') as out:
         writer = Writer(out, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
         writer.start(profile=header.profile, library=header.library)
         for r in records:
             if isinstance(r, Schema):
-                schemas[r.id] = (writer.register_schema(r.name, r.encoding, r.data), r.name)
+                schemas[r.id] = writer.register_schema(r.name, r.encoding, r.data)
             elif isinstance(r, Channel) and r.schema_id in schemas:
-                schema, type_name = schemas[r.schema_id]
-                channel = writer.register_channel(r.topic, r.message_encoding, schema,
-                                                  dict(r.metadata))
-                qos = yaml.safe_load(r.metadata.get('offered_qos_profiles', '')) or []
-                topics[r.topic] = by_channel[r.id] = _Topic(
-                    channel, type_name, r.metadata.get('topic_type_hash', ''), qos)
-            elif isinstance(r, Message) and r.channel_id in by_channel:
-                topic = by_channel[r.channel_id]
-                writer.add_message(topic.channel, r.log_time, r.data, r.publish_time,
+                channels[r.id] = writer.register_channel(
+                    r.topic, r.message_encoding, schemas[r.schema_id], dict(r.metadata))
+            elif isinstance(r, Message) and r.channel_id in channels:
+                writer.add_message(channels[r.channel_id], r.log_time, r.data, r.publish_time,
                                    r.sequence)
-                topic.count += 1
-                first = r.log_time if first is None else min(first, r.log_time)
-                last = max(last, r.log_time)
         writer.finish()
     file.replace(cut)
     new.replace(file)
-    write_metadata(file, topics, first or 0, last)
-    return read(file), cut
+    return cut
+
+
+def _described(files: list[Path], parts: list[Contents]) -> tuple[dict[str, _Topic],
+                                                                   list[_File]]:
+    """The topics and files of a bag as ``metadata.yaml`` lists them, from what its files
+    hold."""
+    topics: dict[str, _Topic] = {}
+    described = []
+    for file, part in zip(files, parts, strict=True):
+        for name, metadata in part.channels.items():
+            if name not in topics:
+                qos = yaml.safe_load(metadata.get('offered_qos_profiles', '')) or []
+                topics[name] = _Topic(name, -1, part.types[name],
+                                      metadata.get('topic_type_hash', ''), qos)
+        described.append(_File(file.name))
+        for r in part.records:
+            topics[r.topic].count += 1
+            described[-1].add(r.log_time_ns)
+    return topics, described
+
+
+def reindex(bag: str | Path) -> tuple[Contents, list[Path]]:
+    """Make a bag cut short open in every reader: each of its files that has no summary is
+    rewritten with every schema, channel and message of its complete chunks and a summary
+    (the cut file kept beside it as ``<file>.cut``, so nothing is lost; a last file that was
+    only begun, without even its header, is set aside as such whole), and ``metadata.yaml``
+    lists what the files hold. A complete bag whose ``metadata.yaml`` says
+    so is left as it is.
+
+    Returns:
+        the bag's contents and the kept cut files (none: nothing needed rewriting).
+    """
+    read = _read_files(bag, 'reindex')
+    cuts, files, parts = [], [], []
+    for file, records, contents in read:
+        if not any(isinstance(r, Header) for r in records):  # only begun: set aside, whole
+            cuts.append(_set_aside(file))
+            file.replace(cuts[-1])
+            continue
+        if not contents.complete:
+            cuts.append(_rewrite(file, records))
+            contents = dataclasses.replace(contents, complete=True)
+        files.append(file)
+        parts.append(contents)
+    folder = read[0][0].parent
+    topics, described = _described(files, parts)
+    metadata = folder / 'metadata.yaml'
+    try:
+        listed = yaml.safe_load(metadata.read_text())['rosbag2_bagfile_information']
+    except (OSError, yaml.YAMLError, TypeError, KeyError):
+        listed = None
+    if cuts or listed != _metadata(topics, described):
+        write_metadata(folder, topics, described)
+    return _merge(parts), cuts

@@ -48,6 +48,9 @@ class Options:
                 "'rotor_forces' every step, 'auto' actions unless the policy node flies a "
                 'config the sim does not have'})
     record: str = field(default='', metadata={'help': 'record the run to this bag folder'})
+    record_split: float = field(default=600.0, metadata={
+        'help': 'split the recording into a new file every this many seconds of log time '
+                "(0: one file); the recorder holds a file's index until the file closes"})
     busy_poll: float = field(default=0.005, metadata={
         'help': 'lockstep: seconds the sim and policy nodes poll for the next message '
                 'without sleeping (0: never)'})
@@ -68,8 +71,8 @@ class Options:
             raise ValueError(f'mode must be one of {topics.MODES}, got {self.mode!r}')
         if self.command not in topics.COMMANDS:
             raise ValueError(f'command must be one of {topics.COMMANDS}, got {self.command!r}')
-        if self.busy_poll < 0 or self.observers < 0 or self.seed < 0:
-            raise ValueError('busy_poll, observers and seed must be >= 0')
+        if min(self.busy_poll, self.observers, self.seed, self.record_split) < 0:
+            raise ValueError('busy_poll, observers, seed and record_split must be >= 0')
         if self.use_sim_time not in SIM_TIME:
             raise ValueError(f'use_sim_time must be one of {SIM_TIME}, got '
                              f'{self.use_sim_time!r}')
@@ -130,7 +133,9 @@ def nodes(options: Options) -> list[NodeSpec]:
     world = {'profile': options.profile} if options.profile else {}
     out = []
     if options.record:
-        out.append(NodeSpec('recorder_node', {'output': options.record, **sim_time}))
+        out.append(NodeSpec('recorder_node', {'output': options.record,
+                                              'max_bag_duration': options.record_split,
+                                              **sim_time}))
     out += [
         NodeSpec('path_node', {'scenario': options.scenario, 'seed': options.seed}),
         # The policy node (the estimate), the LIDAR node (the truth), and the recorder and any

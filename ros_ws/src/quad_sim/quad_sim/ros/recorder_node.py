@@ -7,7 +7,8 @@ writes ``/tf`` (``map -> odom -> base_link``, REP 105, at every odometry stamp: 
 and what carries it onto the truth) and ``/tf_static`` (the LIDAR's mount), so that a viewer
 opening the bag has the vehicle and the cloud in place. The bag is finalised on SIGINT and
 SIGTERM; after a SIGKILL every complete chunk is still readable (``reindex`` rewrites it for
-every reader).
+every reader). ``max_bag_duration`` and ``max_bag_size`` split it into files as rosbag2 does;
+a long recording should be split: the writer holds each file's chunk index until it closes.
 """
 
 from __future__ import annotations
@@ -45,12 +46,18 @@ class RecorderNode(Node):
                                     bool, 'a folder name'),
         'topics': runtime.Parameter(list(TWIN_TOPICS), 'topics to record (the types of topics '
                                     'the twin does not publish come from the graph)'),
+        'max_bag_duration': runtime.non_negative(
+            'split the bag into a new file once the current one spans this many seconds of '
+            "log time, as ros2 bag record's --max-bag-duration (0: never)", 0.0),
+        'max_bag_size': runtime.non_negative(
+            'split the bag into a new file once the current one holds this many bytes, as '
+            "ros2 bag record's --max-bag-size (0: never)", 0),
     }
 
     def __init__(self) -> None:
         super().__init__(self.NAME)
         p = runtime.declare_parameters(self, self.PARAMETERS)
-        self.writer = bag.BagWriter(p.output)
+        self.writer = bag.BagWriter(p.output, round(p.max_bag_duration * 1e9), p.max_bag_size)
         self.pending = {self.resolve_topic_name(t): t for t in p.topics}
         # /tf from the two odometries of each stamp: (sec, nanosec) -> state, until paired.
         self.odometry = {self.resolve_topic_name(t): {} for t in (topics.GROUND_TRUTH,
@@ -62,7 +69,7 @@ class RecorderNode(Node):
         self.static_written = False
         self.create_timer(0.2, self._subscribe_new)
         self._subscribe_new()
-        self.get_logger().info(f'recording {len(p.topics)} topics to {self.writer.file}')
+        self.get_logger().info(f'recording {len(p.topics)} topics to {self.writer.folder}')
 
     def _subscribe_new(self) -> None:
         """Subscribe to every pending topic whose type and publisher QoS are known."""
@@ -108,8 +115,10 @@ class RecorderNode(Node):
 
     def close(self) -> None:
         self.writer.close()
-        print(f'[recorder_node] wrote {self.writer.file} '
-              f'({sum(t.count for t in self.writer.topics.values())} messages)', file=sys.stderr)
+        files = self.writer.files
+        print(f'[recorder_node] wrote {self.writer.folder} '
+              f'({sum(f.count for f in files)} messages in {len(files)} '
+              f'file{"s" if len(files) > 1 else ""})', file=sys.stderr)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -2,11 +2,12 @@
 
     reindex BAG
 
-A bag whose recording did not close has no MCAP summary, so seeking readers (the ``mcap``
-package's, rosbags, rosbag2) find nothing in it, and its ``metadata.yaml`` lags. This rewrites
-the MCAP file with every schema, channel and message of its complete chunks and a summary, and
-``metadata.yaml`` with what it holds; the cut file stays beside it as ``<file>.cut``. A
-complete bag is left as it is. Exit code 0, or 2 with the reason.
+A bag whose recording did not close has a last file with no MCAP summary, so seeking readers
+(the ``mcap`` package's, rosbags, rosbag2) find nothing in it, and its ``metadata.yaml`` lags.
+This rewrites each such file with every schema, channel and message of its complete chunks and
+a summary, and ``metadata.yaml`` with what the bag's files hold; a cut file stays beside its
+rewrite as ``<file>.cut``. A complete bag is left as it is (but for a ``metadata.yaml`` that
+disagrees with its files). Exit code 0, or 2 with the reason.
 """
 
 from __future__ import annotations
@@ -23,16 +24,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('bag', help='bag folder or .mcap file')
     args = parser.parse_args(argv)
     try:
-        contents, cut = bag.reindex(args.bag)
+        contents, cuts = bag.reindex(args.bag)
     except (FileNotFoundError, ValueError, OSError) as err:
         print(f'error: {err}', file=sys.stderr)
         return 2
-    if cut is None:
-        print(f'{args.bag} is complete ({len(contents.records)} messages): nothing to do')
+    if not cuts:
+        print(f'{args.bag} is complete ({len(contents.records)} messages): nothing to rewrite')
     else:
-        print(f'{args.bag}: rewrote {len(contents.records)} messages of '
-              f'{len(contents.channels)} topics with a summary and metadata.yaml; the cut file '
-              f'is kept as {cut.name}')
+        print(f'{args.bag}: {len(contents.records)} messages of {len(contents.channels)} '
+              f'topics; rewrote {len(cuts)} cut file(s) with a summary, and metadata.yaml; '
+              f'the cut files are kept as {", ".join(c.name for c in cuts)}')
     return 0
 
 
