@@ -164,8 +164,8 @@ sim:
   autopilot:
     cruise_speed: 5.0
     velocity_gain: 2.0
-    max_accel: 8.0
-    max_tilt_deg: 40.0
+    max_accel: 12.0
+    max_tilt_deg: 50.0
     attitude_gain: 8.0
     rate_gain: 25.0
     max_rate: 6.0

@@ -54,8 +54,8 @@ velocity_command:
 autopilot:
   cruise_speed: 5.0
   velocity_gain: 2.0
-  max_accel: 8.0
-  max_tilt_deg: 40.0
+  max_accel: 12.0
+  max_tilt_deg: 50.0
   attitude_gain: 8.0
   rate_gain: 25.0
   yaw_rate_gain: 10.0
