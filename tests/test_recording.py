@@ -1,6 +1,7 @@
 """Recording to MCAP, reading back with rosbags and the mcap reader, replay, report."""
 
 import asyncio
+import io
 import itertools
 import os
 import subprocess
@@ -16,6 +17,7 @@ from foxglove_client import free_port
 from mcap.reader import make_reader
 from mcap.records import Footer
 from mcap.stream_reader import StreamReader
+from mcap.writer import Writer
 from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.typesys import Stores
@@ -298,14 +300,23 @@ def test_a_split_bag_cut_short_loses_only_its_last_files_open_chunk(tmp_path):
     assert [f['message_count'] for f in info['files']] == [101, 100, 100, kept - 301]
 
 
-def test_a_split_bag_cut_as_its_next_file_began_loses_nothing(tmp_path):
+@pytest.mark.parametrize('begun', ['nothing', 'its header'])
+def test_a_split_bag_cut_as_its_next_file_began_loses_nothing(tmp_path, begun):
     folder = tmp_path / 'split'
     written = _split_bag(folder)
-    (folder / 'split_4.mcap').write_bytes(b'')  # killed before the new file's header
+    data = b''
+    if begun == 'its header':  # what a recorder killed right after a split leaves
+        stream = io.BytesIO()
+        Writer(stream).start(profile='ros2', library=bag.LIBRARY)
+        data = stream.getvalue()
+    (folder / 'split_4.mcap').write_bytes(data)
     contents = bag.read(folder)
     assert not contents.complete and contents.records == written
     assert bag.reindex(folder)[1] == [folder / 'split_4.mcap.cut']
+    assert (folder / 'split_4.mcap.cut').read_bytes() == data
     assert set(_every_reader_count(folder).values()) == {351}
+    info = yaml.safe_load((folder / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert len(info['files']) == 4
     assert bag.read(folder).complete
 
 

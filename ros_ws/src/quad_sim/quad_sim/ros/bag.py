@@ -435,8 +435,10 @@ def _contents(records: list[McapRecord], topics: set[str] | None = None) -> Cont
 
 def _begun(files: list[Path], k: int, records: list[McapRecord]) -> bool:
     """Whether the ``k``-th file is one the recorder had only begun when it was cut: the last
-    of a split bag, with not even its header on disk yet (it holds nothing)."""
-    return 0 < k == len(files) - 1 and not any(isinstance(r, Header) for r in records)
+    of a split bag, cut before its first message reached the disk (at most its header and
+    channels: it holds nothing)."""
+    return (0 < k == len(files) - 1 and not _has_summary(records)
+            and not any(isinstance(r, Message) for r in records))
 
 
 def _read_files(bag: str | Path, doing: str, topics: set[str] | None = None
@@ -531,8 +533,8 @@ def reindex(bag: str | Path) -> tuple[Contents, list[Path]]:
     """Make a bag cut short open in every reader: each of its files that has no summary is
     rewritten with every schema, channel and message of its complete chunks and a summary
     (the cut file kept beside it as ``<file>.cut``, so nothing is lost; a last file that was
-    only begun, without even its header, is set aside as such whole), and ``metadata.yaml``
-    lists what the files hold. A complete bag whose ``metadata.yaml`` says
+    only begun, cut before its first message, is set aside as such whole), and
+    ``metadata.yaml`` lists what the files hold. A complete bag whose ``metadata.yaml`` says
     so is left as it is.
 
     Returns:
@@ -540,8 +542,8 @@ def reindex(bag: str | Path) -> tuple[Contents, list[Path]]:
     """
     read = _read_files(bag, 'reindex')
     cuts, files, parts = [], [], []
-    for file, records, contents in read:
-        if not any(isinstance(r, Header) for r in records):  # only begun: set aside, whole
+    for k, (file, records, contents) in enumerate(read):
+        if _begun([f for f, _, _ in read], k, records):  # it holds nothing: set aside, whole
             cuts.append(_set_aside(file))
             file.replace(cuts[-1])
             continue

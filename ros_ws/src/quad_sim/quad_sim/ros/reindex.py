@@ -6,7 +6,8 @@ A bag whose recording did not close has a last file with no MCAP summary, so see
 (the ``mcap`` package's, rosbags, rosbag2) find nothing in it, and its ``metadata.yaml`` lags.
 This rewrites each such file with every schema, channel and message of its complete chunks and
 a summary, and ``metadata.yaml`` with what the bag's files hold; a cut file stays beside its
-rewrite as ``<file>.cut``. A complete bag is left as it is (but for a ``metadata.yaml`` that
+rewrite as ``<file>.cut`` (the last file of a split bag cut before its first message is only
+set aside so). A complete bag is left as it is (but for a ``metadata.yaml`` that
 disagrees with its files). Exit code 0, or 2 with the reason.
 """
 
@@ -32,8 +33,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'{args.bag} is complete ({len(contents.records)} messages): nothing to rewrite')
     else:
         print(f'{args.bag}: {len(contents.records)} messages of {len(contents.channels)} '
-              f'topics; rewrote {len(cuts)} cut file(s) with a summary, and metadata.yaml; '
-              f'the cut files are kept as {", ".join(c.name for c in cuts)}')
+              f'topics; {len(cuts)} cut file(s) rewritten with a summary (or set aside, where '
+              f'one held nothing) and metadata.yaml with what the files hold; the cut files '
+              f'are kept as {", ".join(c.name for c in cuts)}')
     return 0
 
 
