@@ -1,6 +1,7 @@
 """The twin's graph is described once: the twin, the launch file, the parameter template and
 the compose file follow from quad_sim.ros.graph."""
 
+import re
 import sys
 import types
 from pathlib import Path
@@ -101,6 +102,10 @@ def test_launch_file_declares_every_argument_with_a_description_and_starts_the_g
     assert [(d.args[0], d.kwargs['default_value']) for d in declared] == [
         (name, graph.text(default)) for name, default, _ in graph.arguments()]
     assert all(d.kwargs['description'] for d in declared)
+    # Its usage line names each argument with its default, in the order declared.
+    usage = re.findall(r'\[(\w+):=([^\]]*)\]', namespace['__doc__'])
+    assert usage == [(name, graph.text(default) or "''") for name, default, _ in
+                     graph.arguments()]
     context = {name: graph.text(default) for name, default, _ in graph.arguments()}
     context.update(record='runs/x', mode='realtime')
     started = opaque.kwargs['function'](context)

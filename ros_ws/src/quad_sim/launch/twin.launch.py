@@ -1,5 +1,5 @@
 """ros2 launch quad_sim twin.launch.py [scenario:=3d-obstacles] [seed:=0] [controller:=baseline]
-[mode:=lockstep] [config:=''] [command:=auto] [record:=''] [record_split:=600.0]
+[mode:=lockstep] [config:=''] [profile:=''] [command:=auto] [record:=''] [record_split:=600.0]
 [busy_poll:=0.005] [observers:=0] [use_sim_time:=auto] [foxglove:=0]
 
 The twin's graph (quad_sim.ros.graph, the same nodes and parameters as the `twin` executable)
