@@ -42,7 +42,7 @@ class Child:
 
     def start(self) -> None:
         # Its own process group: a signal reaches the node and anything it started. And a
-        # SIGTERM when the twin dies, however (a SIGKILL too): no node outlives it.
+        # SIGKILL when the twin dies without stopping it (killed itself): no node outlives it.
         self.process = subprocess.Popen(self.argv, start_new_session=True,
                                         preexec_fn=_terminate_with_parent)
 
@@ -63,11 +63,17 @@ class Child:
 
 
 def _terminate_with_parent() -> None:
-    """In a child, before it runs: SIGTERM it when its parent dies (Linux's
-    PR_SET_PDEATHSIG; elsewhere nothing)."""
+    """In a child, before it runs: SIGKILL it when its parent dies (Linux's
+    PR_SET_PDEATHSIG; elsewhere nothing).
+
+    Not SIGTERM: a node told to stop as its peers vanish all at once can hang in rclpy's
+    EventsExecutor (seen under load: every thread waiting on a lock, deaf to signals), and
+    with its supervisor gone nothing would escalate. A twin that stops normally stops its
+    nodes itself (SIGINT, then SIGTERM, then SIGKILL); a recording cut so is mended by
+    ``reindex``."""
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
 
