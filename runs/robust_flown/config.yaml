@@ -1,4 +1,4 @@
-name: robust_wide
+name: robust_flown
 seed: 1
 n_envs: 64
 stages:
@@ -164,8 +164,8 @@ sim:
   autopilot:
     cruise_speed: 5.0
     velocity_gain: 2.0
-    max_accel: 8.0
-    max_tilt_deg: 40.0
+    max_accel: 12.0
+    max_tilt_deg: 50.0
     attitude_gain: 8.0
     rate_gain: 25.0
     yaw_rate_gain: 10.0
@@ -177,10 +177,10 @@ sim:
     wind:
       mean_speed:
       - 0.0
-      - 8.0
+      - 5.0
       turbulence:
       - 1.0
-      - 3.0
+      - 2.0
       altitude: 10.0
     aero:
       rotor_drag:
@@ -194,20 +194,20 @@ sim:
     airframe:
       rotor_time_constant: 0.03
       mass:
-      - 0.7
-      - 1.3
+      - 0.85
+      - 1.15
       inertia:
-      - 0.7
-      - 1.3
+      - 0.85
+      - 1.15
       arm_length:
+      - 0.95
+      - 1.05
+      thrust:
       - 0.9
       - 1.1
-      thrust:
-      - 0.8
-      - 1.2
       torque:
-      - 0.8
-      - 1.2
+      - 0.9
+      - 1.1
     estimate:
       position: 0.05
       velocity: 0.1
@@ -223,7 +223,7 @@ sim:
       dropout: 0.02
       spurious: 0.001
     latency: 0.02
-    name: wide
+    name: realistic
   decision_interval: 10
   observe_action: true
   course_blend_speed: 2.0

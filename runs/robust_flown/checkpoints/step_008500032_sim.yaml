@@ -23,7 +23,7 @@ reward:
   rate_threshold: 12.566370614359172
   closeness_scale: 12.5
   closeness_eps: 0.05
-  progress_coef: 5.0
+  progress_coef: 1.0
   crash_penalty: -2000.0
   floor_penalty: -500.0
   min_total: -2000.0
@@ -47,15 +47,15 @@ velocity_command:
   max_course_offset: 1.5707963267948966
   max_elevation_offset: 1.5707963267948966
   max_heading_offset: 1.5707963267948966
-  lookahead: 20.0
+  lookahead: null
   stop_distance: null
   brake: 3.0
   guide_angle_deg: 30.0
 autopilot:
   cruise_speed: 5.0
   velocity_gain: 2.0
-  max_accel: 8.0
-  max_tilt_deg: 40.0
+  max_accel: 12.0
+  max_tilt_deg: 50.0
   attitude_gain: 8.0
   rate_gain: 25.0
   yaw_rate_gain: 10.0
