@@ -274,9 +274,8 @@ def main() -> None:
             parser.error(f'--set takes FIELD=VALUE, got {item!r}')
         changes[field] = yaml.safe_load(value)
     # A shipped policy again (its folder has the record of its training), or a run's model.
-    shipped = args.runs is None and (args.model.parent / PROVENANCE).is_file()
     shipped_record = None
-    if shipped:
+    if args.runs is None and (args.model.parent / PROVENANCE).is_file():
         changes, shipped_record = reshipped(args, parser, changes)
     args.profiles = args.profiles or ['ideal', 'realistic']
     runs = args.runs or [args.model.parent if (args.model.parent / 'config.yaml').is_file()
@@ -284,7 +283,8 @@ def main() -> None:
     out = Path('policies') / args.name
     out.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(out / 'evaluation', ignore_errors=True)  # all of it is measured again
-    copy_policy(args.model, out, runs[-1] / 'training_curve.png' if shipped else None)
+    copy_policy(args.model, out,
+                runs[-1] / 'training_curve.png' if shipped_record is not None else None)
     run_config = yaml.safe_load((runs[-1] / 'config.yaml').read_text())
     run_config['sim'] = merged(run_config.get('sim', {}), changes)
     (out / 'config.yaml').write_text(yaml.safe_dump(run_config, sort_keys=False))

@@ -442,14 +442,15 @@ def _begun(files: list[Path], k: int, records: list[McapRecord]) -> bool:
 
 
 def _read_files(bag: str | Path, doing: str, topics: set[str] | None = None
-                ) -> list[tuple[Path, list[McapRecord], Contents]]:
-    """Each file of a bag: its path, records and contents (a file only begun: none, cut)."""
+                ) -> list[tuple[Path, list[McapRecord], Contents | None]]:
+    """Each file of a bag: its path, records and contents (None: a file only begun, which
+    holds nothing)."""
     files = mcap_files(bag)
     out = []
     for k, file in enumerate(files):
         records = _stream(file)
         if _begun(files, k, records):
-            out.append((file, records, Contents([], {}, {}, False)))
+            out.append((file, records, None))
             continue
         _header(file, records, doing)
         out.append((file, records, _contents(records, topics)))
@@ -471,7 +472,10 @@ def read(bag: str | Path, topics: set[str] | None = None) -> Contents:
         FileNotFoundError: no bag there.
         ValueError: a file that is not an MCAP bag (says why).
     """
-    return _merge([contents for _, _, contents in _read_files(bag, 'read', topics)])
+    read = _read_files(bag, 'read', topics)
+    contents = _merge([part for _, _, part in read if part is not None])
+    # A last file only begun holds nothing, but says the bag was cut.
+    return contents if read[-1][2] is not None else dataclasses.replace(contents, complete=False)
 
 
 def _set_aside(file: Path) -> Path:
@@ -542,8 +546,8 @@ def reindex(bag: str | Path) -> tuple[Contents, list[Path]]:
     """
     read = _read_files(bag, 'reindex')
     cuts, files, parts = [], [], []
-    for k, (file, records, contents) in enumerate(read):
-        if _begun([f for f, _, _ in read], k, records):  # it holds nothing: set aside, whole
+    for file, records, contents in read:
+        if contents is None:  # only begun, it holds nothing: set aside, whole
             cuts.append(_set_aside(file))
             file.replace(cuts[-1])
             continue
