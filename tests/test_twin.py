@@ -218,7 +218,10 @@ def test_realtime_sim_flies_the_held_action_between_decisions(tmp_path, procs, w
                         '--mode', 'realtime', '--config', str(config_file), '--timeout', '60'])
     watcher.spin_until(lambda: twin.poll() is not None, 80, 'the twin to finish')
     assert twin.returncode == 0, twin.stdout.read()
-    assert 'velocity_command actions on cmd/action' in twin.stdout.read()
+    log = twin.stdout.read()
+    assert 'velocity_command actions on cmd/action' in log
+    # The policy's answer to the episode's final state comes after the end: not a warning.
+    assert 'ignored a command' not in log
     last = [s for s in statuses if int(s['step']) > 500]
     assert len(last) > 400 and last[-1]['end_reason'] == 'time_limit'
     # Nothing flew before the vehicle side answered: no failsafe step at the start (there

@@ -355,6 +355,8 @@ class SimNode(Node):
 
     def _take(self, stamp, forces: np.ndarray | None, action: np.ndarray | None) -> None:
         """A valid command: rotor forces, or else an action to hold."""
+        if not self.running:  # the answer to an ended episode's last state, or early
+            return
         if self.mode == 'realtime':
             if not self.answers_recent_state(stamp):
                 self.get_logger().warn(
@@ -365,7 +367,7 @@ class SimNode(Node):
             sent = self.published.get(stamp)
             if sent is not None:
                 self.latency_ms.append(1e3 * (self.command_wall - sent))
-        elif self.running and stamp == conv.stamp_key(self.stamp):
+        elif stamp == conv.stamp_key(self.stamp):
             # The first state goes out twice, a re-send period apart, before the loop runs: a
             # subscriber we already see may not see us yet, and gets that time to match.
             if self.sim.steps[0] == 0 and self.sends < 2:
@@ -378,13 +380,12 @@ class SimNode(Node):
                 self.step(None)
 
     def answers_recent_state(self, stamp: tuple[int, int]) -> bool:
-        """Whether ``stamp`` is that of a state of the running episode that this sim published
-        no longer ago than a command stays fresh: a command for any other (a peer's forged
-        state, a state of another episode) is not flown."""
+        """Whether ``stamp`` is that of a state of this episode that this sim published no
+        longer ago than a command stays fresh: a command for any other (a peer's forged state,
+        a state of another episode) is not flown."""
         tick = self.clock.tick(stamp)
         exact = stamp == conv.stamp_key(conv.to_time(tick * self.dt))
-        return (self.running and exact
-                and self.first_tick <= tick <= self.tick <= tick + self.fresh_steps())
+        return (exact and self.first_tick <= tick <= self.tick <= tick + self.fresh_steps())
 
     def fresh_steps(self) -> int:
         """How many steps old a state may be for a command that answers it to be flown."""
