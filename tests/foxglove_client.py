@@ -1,6 +1,7 @@
 """A client of the Foxglove WebSocket protocol (``foxglove.sdk.v1``), for the tests: it
-subscribes to every channel a server advertises and decodes what it receives, JSON as JSON
-and protobuf with the schema the server advertised (a FileDescriptorSet)."""
+subscribes to every channel a server advertises and decodes what it receives: JSON held to
+the JSON Schema the server advertised, protobuf with the schema it advertised (a
+FileDescriptorSet)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import socket
 import struct
 import time
 
+import jsonschema
 import websockets
 from google.protobuf import descriptor_pb2
 from google.protobuf import descriptor_pool
@@ -30,7 +32,17 @@ def free_port() -> int:
 def decoder(channel: dict):
     """The decoder of one advertised channel's messages."""
     if channel['encoding'] == 'json':
-        return json.loads
+        # A client takes the fields from the schema: a channel without one shows nothing in
+        # a panel that reads it by its fields (Lichtblick's raw messages).
+        assert channel['schemaEncoding'] == 'jsonschema' and channel['schema'], channel
+        validator = jsonschema.Draft202012Validator(json.loads(channel['schema']))
+
+        def decode(data: bytes):
+            value = json.loads(data)
+            validator.validate(value)
+            return value
+
+        return decode
     files = descriptor_pb2.FileDescriptorSet.FromString(base64.b64decode(channel['schema']))
     pool = descriptor_pool.DescriptorPool()
     for file in files.file:

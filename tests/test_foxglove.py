@@ -1,6 +1,7 @@
 """The live view: a real client of the Foxglove WebSocket protocol against a lockstep twin."""
 
 import asyncio
+import re
 import sys
 import threading
 import time
@@ -170,8 +171,16 @@ def test_the_shipped_layout_shows_what_the_view_and_the_bags_carry():
         f'reward_{name}' for name in terms if name != 'total'}
     plotted = [p['value'] for name, panel in panels.items() if name.startswith('Plot!')
                for p in panel['paths']]
-    assert plotted and all(v.startswith('/metrics.') for v in plotted)
-    assert {v.removeprefix('/metrics.') for v in plotted} <= fields
+    live = [v.removeprefix('/metrics.') for v in plotted if v.startswith('/metrics.')]
+    # A bag has no /metrics: its series read the sim's status, every step, by key.
+    in_bag = re.compile(rf'/{topics.STATUS}\.values\[:\]{{key=="(\w+)"}}\.value')
+    recorded = [in_bag.fullmatch(v) for v in plotted if not v.startswith('/metrics.')]
+    assert live and set(live) <= fields
+    assert recorded and all(recorded)
+    assert {m[1] for m in recorded} == set(live) - {'speed'}  # a bag has no speed to plot
+    for topic in ('/lidar', '/scan'):  # colours by range over the LIDAR's, not to +inf
+        shown = panels['3D!twin']['topics'][topic]
+        assert (shown['minValue'], shown['maxValue']) == (0, config.lidar.max_range)
     assert panels['RawMessages!status']['topicPath'] in TOPICS
 
 

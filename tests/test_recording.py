@@ -3,7 +3,9 @@
 import asyncio
 import io
 import itertools
+import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -33,6 +35,7 @@ from ros_harness import Processes
 from ros_harness import Watcher
 from ros_harness import new_domain
 
+ROOT = Path(__file__).resolve().parents[1]
 EXECUTABLES = ('sim_node', 'path_node', 'lidar_node', 'policy_node', 'recorder_node',
                'viewer_node', 'replay', 'report', 'reindex', 'twin')
 
@@ -210,6 +213,20 @@ def test_replay_plays_a_bag_into_the_live_view(recorded):
     entities = {e.id: e for _, update in messages['/scene'] for e in update.entities}
     assert len(entities['obstacles'].spheres) == len(
         [m for m in spheres.markers if m.action == m.ADD])
+
+
+def test_the_layouts_bag_series_read_what_the_bag_carries(recorded):
+    # Opened as a file, a bag has no /metrics: the layout plots the sim's status by key.
+    layout = json.loads((ROOT / 'docs/foxglove/twin_layout.json').read_text())
+    keys = [m[1] for panel in layout['configById'].values() for p in panel.get('paths', ())
+            if (m := re.fullmatch(r'/episode/status\.values\[:\]\{key=="(\w+)"\}\.value',
+                                  p['value']))]
+    statuses = [conv.status_values(r.message())
+                for r in bag.read(recorded, {'/episode/status'}).records]
+    flown = [values for values in statuses if values['step'] != '0']  # step 0: no reward yet
+    assert keys and len(flown) > 100
+    for values in flown:
+        assert all(np.isfinite(float(values[k])) for k in keys), values
 
 
 def _every_reader_count(folder: Path) -> dict[str, int]:

@@ -27,6 +27,7 @@ time in lockstep).
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections import deque
@@ -35,6 +36,7 @@ from collections.abc import Callable
 import foxglove
 import numpy as np
 from foxglove import Channel
+from foxglove import Schema
 from foxglove.channels import FrameTransformsChannel
 from foxglove.channels import PointCloudChannel
 from foxglove.channels import SceneUpdateChannel
@@ -77,6 +79,25 @@ PATH_SPACING_M = 0.5
 # One Gauss-Newton step of the tracking is good from a hint < 0.3 m behind; between two
 # frames the vehicle may have flown metres (lockstep runs faster than real time): a few more.
 TRACKING_ITERATIONS = 4
+
+
+def _json_schema(name: str, properties: dict[str, dict], **more) -> Schema:
+    """A JSON channel's schema (JSON Schema): a client takes a message's fields from it (with
+    none, Lichtblick's raw message panel shows nothing of the channel)."""
+    return Schema(name=name, encoding='jsonschema', data=json.dumps(
+        {'type': 'object', 'properties': properties, **more}).encode())
+
+
+NUMBER, STRING = {'type': 'number'}, {'type': 'string'}
+METRICS_SCHEMA = _json_schema(
+    'quad_twin.Metrics',
+    {'progress': NUMBER, 'cross_track_error': NUMBER, 'vertical_track_error': NUMBER,
+     'speed': NUMBER, 'action': {'type': 'array', 'items': NUMBER}, 'reward': NUMBER},
+    patternProperties={'^reward_': NUMBER})
+STATUS_SCHEMA = _json_schema(  # an ended episode's status values are the sim's, as text
+    'quad_twin.Status', {'running': {'type': 'boolean'}, 'episode': STRING, 'step': STRING,
+                         'end_reason': STRING, 'progress': STRING},
+    additionalProperties=STRING)
 
 
 def _stamp(ns: int) -> Timestamp:
@@ -144,8 +165,10 @@ class View:
             '/tf': FrameTransformsChannel('/tf', context=self.context),
             '/vehicle': SceneUpdateChannel('/vehicle', context=self.context),
             '/lidar': PointCloudChannel('/lidar', context=self.context),
-            '/metrics': Channel('/metrics', message_encoding='json', context=self.context),
-            '/status': Channel('/status', message_encoding='json', context=self.context),
+            '/metrics': Channel('/metrics', schema=METRICS_SCHEMA, message_encoding='json',
+                                context=self.context),
+            '/status': Channel('/status', schema=STATUS_SCHEMA, message_encoding='json',
+                               context=self.context),
         }
         try:
             self.server = foxglove.start_server(name='quad-twin', host=host, port=port,
