@@ -4,7 +4,9 @@ episodes of ``3d`` by default) flown in one process, on a local Ray with 1 and w
 workers, and on a two-node cluster on the loopback (scripts/loopback_cluster.py: two
 ``ray start`` nodes of one CPU each), in one run. Prints episodes/s for each, the speed-up
 over one worker, Ray's overhead against the one process, whether every variant gave the same
-numbers, and the time Ray took to start (not in the episodes/s).
+numbers, and the time Ray took to start (not in the episodes/s). As a control, the machine's
+own ceiling: the same shards flown by two plain processes at once (no Ray; each loads its
+controller, then both fly together), against one such process flying them all.
 
     python scripts/bench_scale.py [--episodes 2000] [--scenario 3d] [--controller default]
 
@@ -15,15 +17,20 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import platform
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from quad_sim.controllers import load_controller
+from quad_sim.core.scenarios import get_scenario
 from quad_train.cluster import connected
 from quad_train.cluster import ray_runner
+from quad_train.cluster import shards
 from quad_train.evaluate import evaluate
+from quad_train.evaluate import fly
 from quad_train.evaluate import fly_here
 
 HERE = Path(__file__).resolve().parent
@@ -45,6 +52,32 @@ def on_ray(args: argparse.Namespace, address: str | None, workers: int | None) -
         seconds, metrics = timed(args, ray_runner(ray))
     return {'seconds': seconds, 'metrics': metrics, 'start_s': started, 'cpus': cpus,
             'nodes': nodes}
+
+
+def fly_together(args: argparse.Namespace, episodes: range, barrier, seconds) -> None:
+    """One plain process's shard, flown once every process has loaded its controller."""
+    controller, config = load_controller(args.controller, None, threads=1)
+    scenario = get_scenario(args.scenario)
+    barrier.wait()
+    start = time.perf_counter()
+    fly(controller, scenario, episodes, args.seed, config)
+    seconds.put(time.perf_counter() - start)
+
+
+def plain_processes(args: argparse.Namespace, count: int) -> float:
+    """Wall seconds for ``count`` processes to fly the shards a Ray of ``count`` CPUs would,
+    all at once: what the machine gives without Ray."""
+    spawn = multiprocessing.get_context('spawn')
+    parts = shards(args.episodes, count)
+    barrier, seconds = spawn.Barrier(len(parts)), spawn.Queue()
+    workers = [spawn.Process(target=fly_together, args=(args, part, barrier, seconds))
+               for part in parts]
+    for worker in workers:
+        worker.start()
+    times = [seconds.get() for _ in workers]
+    for worker in workers:
+        worker.join()
+    return max(times)
 
 
 def main() -> None:
@@ -78,6 +111,9 @@ def main() -> None:
     else:
         print(f'the loopback cluster did not run: {done.stderr.strip()[-500:]}', file=sys.stderr)
 
+    alone, together = plain_processes(args, 1), plain_processes(args, 2)
+    print(f'  plain processes: one {alone:.1f} s, two {together:.1f} s', file=sys.stderr)
+
     base = rows['one process']['seconds']
     one = rows['local Ray, 1 worker(s)']['seconds']
     print('| where | nodes | CPUs | episodes/s | vs 1 worker | vs one process | Ray start |')
@@ -90,7 +126,9 @@ def main() -> None:
     same = all(row['metrics'] == rows['one process']['metrics'] for row in rows.values())
     print(f'\nsame numbers everywhere: {"yes" if same else "NO"}; Ray overhead on one worker '
           f'{(one - base) / base * 100:+.1f} % (target <= 10 %); 2 workers '
-          f"{one / rows['local Ray, 2 worker(s)']['seconds']:.2f}x one (target >= 1.7x)")
+          f"{one / rows['local Ray, 2 worker(s)']['seconds']:.2f}x one (target >= 1.7x); "
+          f'the machine without Ray: two plain processes fly {alone / together:.2f}x one '
+          '(controllers loaded, Python and Ray not starting)')
 
 
 if __name__ == '__main__':
