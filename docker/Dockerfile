@@ -15,7 +15,7 @@ ARG TORCH_INDEX_URL=""
 RUN pip3 install --no-cache-dir torch==2.13.0 ${TORCH_INDEX_URL:+--index-url $TORCH_INDEX_URL} \
     && pip3 install --no-cache-dir numba==0.68.1 gymnasium==1.4.0 stable-baselines3==2.9.2 \
         mcap==1.6.0 rosbags==0.11.9 tqdm==4.70.1 rich==15.0.0 tensorboard==2.22.0 pytest==9.2.0 \
-        hypothesis==6.175.0 ruff==0.17.7 foxglove-sdk==0.30.3 websockets==17.4 "ray[tune]==2.61.0"
+        hypothesis==6.175.0 ruff==0.17.7 foxglove-sdk==0.30.3 websockets==17.4 jsonschema==4.26.0 "ray[tune]==2.61.0"
 
 WORKDIR /ws
 COPY ros_ws/src src

@@ -19,6 +19,7 @@ import argparse
 import json
 import multiprocessing
 import platform
+import queue
 import subprocess
 import sys
 import time
@@ -56,17 +57,22 @@ def on_ray(args: argparse.Namespace, address: str | None, workers: int | None) -
 
 def fly_together(args: argparse.Namespace, episodes: range, barrier, seconds) -> None:
     """One plain process's shard, flown once every process has loaded its controller."""
-    controller, config = load_controller(args.controller, None, threads=1)
-    scenario = get_scenario(args.scenario)
-    barrier.wait()
-    start = time.perf_counter()
-    fly(controller, scenario, episodes, args.seed, config)
-    seconds.put(time.perf_counter() - start)
+    try:
+        controller, config = load_controller(args.controller, None, threads=1)
+        scenario = get_scenario(args.scenario)
+        barrier.wait(timeout=600)
+        start = time.perf_counter()
+        fly(controller, scenario, episodes, args.seed, config)
+        seconds.put(time.perf_counter() - start)
+    except BaseException:
+        barrier.abort()  # the others stop waiting for this one
+        raise
 
 
 def plain_processes(args: argparse.Namespace, count: int) -> float:
-    """Wall seconds for ``count`` processes to fly the shards a Ray of ``count`` CPUs would,
-    all at once: what the machine gives without Ray."""
+    """Seconds for ``count`` processes to fly the shards a Ray of ``count`` CPUs would, all at
+    once (the slowest one's flight, their start and loading left out): what the machine gives
+    without Ray."""
     spawn = multiprocessing.get_context('spawn')
     parts = shards(args.episodes, count)
     barrier, seconds = spawn.Barrier(len(parts)), spawn.Queue()
@@ -74,7 +80,15 @@ def plain_processes(args: argparse.Namespace, count: int) -> float:
                for part in parts]
     for worker in workers:
         worker.start()
-    times = [seconds.get() for _ in workers]
+    times = []
+    while len(times) < len(workers):
+        try:
+            times.append(seconds.get(timeout=1.0))
+        except queue.Empty:
+            if any(worker.exitcode not in (None, 0) for worker in workers):
+                for worker in workers:
+                    worker.terminate()
+                raise RuntimeError('a plain process failed (its traceback is above)') from None
     for worker in workers:
         worker.join()
     return max(times)
@@ -112,7 +126,8 @@ def main() -> None:
         print(f'the loopback cluster did not run: {done.stderr.strip()[-500:]}', file=sys.stderr)
 
     alone, together = plain_processes(args, 1), plain_processes(args, 2)
-    print(f'  plain processes: one {alone:.1f} s, two {together:.1f} s', file=sys.stderr)
+    print(f'  plain processes ({len(shards(args.episodes, 2))} shards): one {alone:.1f} s, '
+          f'all together {together:.1f} s', file=sys.stderr)
 
     base = rows['one process']['seconds']
     one = rows['local Ray, 1 worker(s)']['seconds']
@@ -127,8 +142,8 @@ def main() -> None:
     print(f'\nsame numbers everywhere: {"yes" if same else "NO"}; Ray overhead on one worker '
           f'{(one - base) / base * 100:+.1f} % (target <= 10 %); 2 workers '
           f"{one / rows['local Ray, 2 worker(s)']['seconds']:.2f}x one (target >= 1.7x); "
-          f'the machine without Ray: two plain processes fly {alone / together:.2f}x one '
-          '(controllers loaded, Python and Ray not starting)')
+          f'the machine without Ray: the plain processes fly {alone / together:.2f}x one '
+          '(their start and loading left out)')
 
 
 if __name__ == '__main__':

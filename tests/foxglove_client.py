@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import base64
 import json
+import re
 import socket
 import struct
 import time
@@ -29,16 +30,32 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def _not_json(constant: str):
+    raise ValueError(f'{constant} is not JSON')
+
+
+BAG_SERIES = re.compile(r'/episode/status\.values\[:\]\{key=="(\w+)"\}\.value')
+"""A layout's plot series of a bag opened as a file: the sim's status, by key."""
+
+
+def bag_series(layout: dict) -> list[str]:
+    """The status keys that a layout's plots read from a bag opened as a file."""
+    return [m[1] for panel in layout['configById'].values() for path in panel.get('paths', ())
+            if (m := BAG_SERIES.fullmatch(path['value']))]
+
+
 def decoder(channel: dict):
     """The decoder of one advertised channel's messages."""
     if channel['encoding'] == 'json':
         # A client takes the fields from the schema: a channel without one shows nothing in
         # a panel that reads it by its fields (Lichtblick's raw messages).
         assert channel['schemaEncoding'] == 'jsonschema' and channel['schema'], channel
-        validator = jsonschema.Draft202012Validator(json.loads(channel['schema']))
+        schema = json.loads(channel['schema'])
+        jsonschema.Draft202012Validator.check_schema(schema)
+        validator = jsonschema.Draft202012Validator(schema)
 
         def decode(data: bytes):
-            value = json.loads(data)
+            value = json.loads(data, parse_constant=_not_json)  # a browser's JSON.parse fails
             validator.validate(value)
             return value
 

@@ -1,13 +1,14 @@
 """The live view: a real client of the Foxglove WebSocket protocol against a lockstep twin."""
 
 import asyncio
-import re
 import sys
 import threading
 import time
 
 import numpy as np
 import pytest
+from foxglove_client import BAG_SERIES
+from foxglove_client import bag_series
 from foxglove_client import collect
 from foxglove_client import connect
 from foxglove_client import free_port
@@ -172,15 +173,15 @@ def test_the_shipped_layout_shows_what_the_view_and_the_bags_carry():
     plotted = [p['value'] for name, panel in panels.items() if name.startswith('Plot!')
                for p in panel['paths']]
     live = [v.removeprefix('/metrics.') for v in plotted if v.startswith('/metrics.')]
-    # A bag has no /metrics: its series read the sim's status, every step, by key.
-    in_bag = re.compile(rf'/{topics.STATUS}\.values\[:\]{{key=="(\w+)"}}\.value')
-    recorded = [in_bag.fullmatch(v) for v in plotted if not v.startswith('/metrics.')]
+    # A bag opened as a file has no /metrics: its series read the sim's status by key.
+    assert BAG_SERIES.pattern.startswith(f'/{topics.STATUS}\\.')
+    in_bag = bag_series(layout)
     assert live and set(live) <= fields
-    assert recorded and all(recorded)
-    assert {m[1] for m in recorded} == set(live) - {'speed'}  # a bag has no speed to plot
+    assert len(in_bag) == len(plotted) - len(live)  # every series is of one or the other
+    assert set(in_bag) == set(live) - {'speed'}  # a bag has no speed to plot
     for topic in ('/lidar', '/scan'):  # colours by range over the LIDAR's, not to +inf
-        shown = panels['3D!twin']['topics'][topic]
-        assert (shown['minValue'], shown['maxValue']) == (0, config.lidar.max_range)
+        cloud = panels['3D!twin']['topics'][topic]
+        assert (cloud['minValue'], cloud['maxValue']) == (0, config.lidar.max_range)
     assert panels['RawMessages!status']['topicPath'] in TOPICS
 
 

@@ -5,7 +5,6 @@ import io
 import itertools
 import json
 import os
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from foxglove_client import bag_series
 from foxglove_client import collect
 from foxglove_client import connect
 from foxglove_client import free_port
@@ -218,11 +218,9 @@ def test_replay_plays_a_bag_into_the_live_view(recorded):
 def test_the_layouts_bag_series_read_what_the_bag_carries(recorded):
     # Opened as a file, a bag has no /metrics: the layout plots the sim's status by key.
     layout = json.loads((ROOT / 'docs/foxglove/twin_layout.json').read_text())
-    keys = [m[1] for panel in layout['configById'].values() for p in panel.get('paths', ())
-            if (m := re.fullmatch(r'/episode/status\.values\[:\]\{key=="(\w+)"\}\.value',
-                                  p['value']))]
+    keys = bag_series(layout)
     statuses = [conv.status_values(r.message())
-                for r in bag.read(recorded, {'/episode/status'}).records]
+                for r in bag.read(recorded, {'/' + topics.STATUS}).records]
     flown = [values for values in statuses if values['step'] != '0']  # step 0: no reward yet
     assert keys and len(flown) > 100
     for values in flown:

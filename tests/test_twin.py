@@ -221,7 +221,9 @@ def test_realtime_sim_flies_the_held_action_between_decisions(tmp_path, procs, w
     log = twin.stdout.read()
     assert 'velocity_command actions on cmd/action' in log
     # The policy's answer to the episode's final state comes after the end: not a warning.
-    assert 'ignored a command' not in log
+    # (A stall beyond the action's 0.6 s may make an answer stale before it, and warn.)
+    end = log.index('[sim_node]: episode 0 ended')
+    assert 'ignored a command' not in log[end:]
     last = [s for s in statuses if int(s['step']) > 500]
     assert len(last) > 400 and last[-1]['end_reason'] == 'time_limit'
     # Nothing flew before the vehicle side answered: no failsafe step at the start (there

@@ -13,8 +13,8 @@ bag). It shows:
 - ``/lidar`` (PointCloud): the scan's returns in ``base_link``, with their range (colour by
   it in the 3D panel);
 - ``/metrics`` (JSON): the path errors and progress (the core's tracking of the true
-  position), the speed, the action; the reward and its terms at an episode's end (from a
-  bag, at every frame);
+  position), the speed, the action; the reward and its terms at an episode's end (a bag
+  replayed: at every frame);
 - ``/status`` (JSON): running, or how the episode ended.
 
 It reads one message a step (the true state) and one a decision (the scan, the action): the
@@ -27,7 +27,6 @@ time in lockstep).
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections import deque
@@ -36,7 +35,6 @@ from collections.abc import Callable
 import foxglove
 import numpy as np
 from foxglove import Channel
-from foxglove import Schema
 from foxglove.channels import FrameTransformsChannel
 from foxglove.channels import PointCloudChannel
 from foxglove.channels import SceneUpdateChannel
@@ -81,23 +79,18 @@ PATH_SPACING_M = 0.5
 TRACKING_ITERATIONS = 4
 
 
-def _json_schema(name: str, properties: dict[str, dict], **more) -> Schema:
-    """A JSON channel's schema (JSON Schema): a client takes a message's fields from it (with
-    none, Lichtblick's raw message panel shows nothing of the channel)."""
-    return Schema(name=name, encoding='jsonschema', data=json.dumps(
-        {'type': 'object', 'properties': properties, **more}).encode())
-
-
-NUMBER, STRING = {'type': 'number'}, {'type': 'string'}
-METRICS_SCHEMA = _json_schema(
-    'quad_twin.Metrics',
-    {'progress': NUMBER, 'cross_track_error': NUMBER, 'vertical_track_error': NUMBER,
-     'speed': NUMBER, 'action': {'type': 'array', 'items': NUMBER}, 'reward': NUMBER},
-    patternProperties={'^reward_': NUMBER})
-STATUS_SCHEMA = _json_schema(  # an ended episode's status values are the sim's, as text
-    'quad_twin.Status', {'running': {'type': 'boolean'}, 'episode': STRING, 'step': STRING,
-                         'end_reason': STRING, 'progress': STRING},
-    additionalProperties=STRING)
+_NUMBER, _STRING = {'type': 'number'}, {'type': 'string'}
+# The JSON channels' JSON Schemas: a client takes a message's fields from them (with none,
+# Lichtblick's raw message panel shows nothing of the channel).
+METRICS_SCHEMA = {
+    'title': 'quad_twin.Metrics', 'type': 'object', 'additionalProperties': False,
+    'properties': {'progress': _NUMBER, 'cross_track_error': _NUMBER,
+                   'vertical_track_error': _NUMBER, 'speed': _NUMBER,
+                   'action': {'type': 'array', 'items': _NUMBER}, 'reward': _NUMBER},
+    'patternProperties': {'^reward_': _NUMBER}}
+STATUS_SCHEMA = {  # an ended episode's status values are the sim's, as text
+    'title': 'quad_twin.Status', 'type': 'object', 'additionalProperties': _STRING,
+    'properties': {'running': {'type': 'boolean'}, **{k: _STRING for k in conv.STATUS_KEYS}}}
 
 
 def _stamp(ns: int) -> Timestamp:
@@ -165,10 +158,8 @@ class View:
             '/tf': FrameTransformsChannel('/tf', context=self.context),
             '/vehicle': SceneUpdateChannel('/vehicle', context=self.context),
             '/lidar': PointCloudChannel('/lidar', context=self.context),
-            '/metrics': Channel('/metrics', schema=METRICS_SCHEMA, message_encoding='json',
-                                context=self.context),
-            '/status': Channel('/status', schema=STATUS_SCHEMA, message_encoding='json',
-                               context=self.context),
+            '/metrics': Channel('/metrics', schema=METRICS_SCHEMA, context=self.context),
+            '/status': Channel('/status', schema=STATUS_SCHEMA, context=self.context),
         }
         try:
             self.server = foxglove.start_server(name='quad-twin', host=host, port=port,

@@ -41,7 +41,8 @@ keys, docs/model.md §13.7), with the config's latency.
   throttled warning, until a fresh command arrives (an action stays fresh a decision
   period, ``decision_interval`` steps, longer: the next comes only then). Only a command
   stamped with one of the episode's states that is still that fresh is flown: one for a
-  state this sim did not send (a peer's) is ignored, with a throttled warning. The latency
+  state this sim did not send (a peer's) is ignored, with a throttled warning; one for a
+  state of an ended episode (the vehicle side's answer to its last state) without one. The latency
   from a state's publication to the arrival of the command that answers it (what DDS and the
   vehicle side take: the realtime twin's counterpart of a profile's ``latency``) is logged
   at each episode's end, median and p99, and carried in its final status
@@ -355,8 +356,8 @@ class SimNode(Node):
 
     def _take(self, stamp, forces: np.ndarray | None, action: np.ndarray | None) -> None:
         """A valid command: rotor forces, or else an action to hold."""
-        if not self.running:  # the answer to an ended episode's last state, or early
-            return
+        if not self.running or self.clock.tick(stamp) < self.first_tick:
+            return  # an answer to a state of an ended episode (it comes after the end)
         if self.mode == 'realtime':
             if not self.answers_recent_state(stamp):
                 self.get_logger().warn(
