@@ -42,11 +42,11 @@ keys, docs/model.md §13.7), with the config's latency.
   period, ``decision_interval`` steps, longer: the next comes only then). Only a command
   stamped with one of the episode's states that is still that fresh is flown: one for a
   state this sim did not send (a peer's) is ignored, with a throttled warning; one for a
-  state of an ended episode (the vehicle side's answer to its last state) without one. The latency
-  from a state's publication to the arrival of the command that answers it (what DDS and the
-  vehicle side take: the realtime twin's counterpart of a profile's ``latency``) is logged
-  at each episode's end, median and p99, and carried in its final status
-  (``latency_median_ms``, ``latency_p99_ms``).
+  state of an ended episode (the vehicle side's answer to its last state), without one. The
+  latency from a state's publication to the arrival of the command that answers it (what
+  DDS and the vehicle side take: the realtime twin's counterpart of a profile's
+  ``latency``) is logged at each episode's end, median and p99, and carried in its final
+  status (``latency_median_ms``, ``latency_p99_ms``).
 
 Service ``reset`` (std_srvs/Trigger) restarts the episode from the current layout; a new
 layout (path_node's ``next_episode``) starts a new one by itself.
