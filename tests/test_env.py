@@ -186,6 +186,26 @@ def test_observed_action_is_the_held_one_clipped_and_none_after_reset():
     assert 'action' not in QuadPathColavEnv('3d').reset(seed=0)[0]  # the thesis's has none
 
 
+def test_action_rate_term_prices_each_decisions_change_once():
+    # Held for 5 steps, a decision's action changes at its first step only: the term is
+    # c_a |a_k - a_(k-1)|² (of the clipped actions) once per decision, and nothing for the
+    # first decision of an episode, whose zeros before it never flew.
+    from quad_sim.core.reward import RewardConfig
+
+    config = SimConfig(action='velocity_command', decision_interval=5,
+                       reward=RewardConfig(action_rate_coef=-0.25))
+    env = QuadPathColavEnv('3d', config)
+    env.reset(seed=0)
+    first = np.array([0.5, -2.0, 0.25, 3.0], dtype=np.float32)  # held as [.5, -1, .25, 1]
+    assert env.step(first)[4]['reward_action_rate'] == 0.0
+    second = np.array([-0.5, 1.0, 0.25, 1.0], dtype=np.float32)
+    info = env.step(second)[4]
+    assert info['reward_action_rate'] == pytest.approx(-0.25 * (1.0 + 4.0))
+    assert env.step(second)[4]['reward_action_rate'] == 0.0  # the same action again
+    env.reset(seed=1)
+    assert env.step(second)[4]['reward_action_rate'] == 0.0
+
+
 def test_step_before_reset_and_bad_arguments():
     with pytest.raises(RuntimeError, match='reset'):
         QuadPathColavEnv('3d').step(HOVER_ACTION)

@@ -166,7 +166,8 @@ def test_the_shipped_layout_shows_what_the_view_and_the_bags_carry():
     assert set(panels['3D!twin']['topics']) <= shown
     config = SimConfig()
     terms = reward_terms(np.zeros(1), np.zeros(1), np.zeros((1, 3)),
-                         np.zeros((1, 15, 15), np.float32), np.zeros(1), np.zeros(1, bool),
+                         np.zeros((1, 15, 15), np.float32), np.zeros(1), np.zeros(1),
+                         np.zeros(1, bool),
                          RewardConfig(), ray_weights(config.lidar))
     fields = {'progress', 'cross_track_error', 'vertical_track_error', 'speed', 'reward'} | {
         f'reward_{name}' for name in terms if name != 'total'}

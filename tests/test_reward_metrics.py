@@ -13,11 +13,12 @@ CFG = RewardConfig()
 BETA = ray_weights(LidarConfig())
 
 
-def terms(chi=0.0, ups=0.0, rates=(0, 0, 0), closeness=None, ds=0.0, collided=False,
-          config=CFG):
+def terms(chi=0.0, ups=0.0, rates=(0, 0, 0), closeness=None, ds=0.0, change=0.0,
+          collided=False, config=CFG):
     c = np.zeros((1, 15, 15)) if closeness is None else closeness[None]
     return reward_terms(np.array([chi]), np.array([ups]), np.array([rates], float), c,
-                        np.array([ds]), np.array([collided]), config, BETA)
+                        np.array([ds]), np.array([change]), np.array([collided]), config,
+                        BETA)
 
 
 def test_ray_weights_favour_ahead_and_level():
@@ -49,14 +50,18 @@ def test_collision_term_by_hand():
 
 def test_total_weights_the_terms():
     c = np.full((15, 15), 0.5)
-    t = terms(chi=0.2, ups=0.1, rates=(15.0, 0, 0), closeness=c, ds=0.3, collided=True,
-              config=RewardConfig(progress_coef=2.0, crash_penalty=-100.0))
+    t = terms(chi=0.2, ups=0.1, rates=(15.0, 0, 0), closeness=c, ds=0.3, change=2.0,
+              collided=True, config=RewardConfig(progress_coef=2.0, action_rate_coef=-0.25,
+                                                 crash_penalty=-100.0))
     # By hand: r_pf = -6 (0.2² + 0.1²) = -0.3; r_s = -15² (above 4π); every ray at closeness
-    # 0.5: r_ca = -Σ (β / (12.5 · 0.5²))² / Σ β; r_prog = 2 · 0.3; the crash -100.
+    # 0.5: r_ca = -Σ (β / (12.5 · 0.5²))² / Σ β; r_prog = 2 · 0.3; r_a = -0.25 · 2; the
+    # crash -100.
     r_ca = -np.sum((BETA / 3.125) ** 2) / BETA.sum()
     assert t['progress'][0] == pytest.approx(0.6) and t['crash'][0] == -100.0
-    assert t['total'][0] == pytest.approx(0.6 * -0.3 - 225.0 + 0.4 * r_ca + 0.6 - 100.0)
+    assert t['action_rate'][0] == -0.5
+    assert t['total'][0] == pytest.approx(0.6 * -0.3 - 225.0 + 0.4 * r_ca + 0.6 - 0.5 - 100.0)
     assert terms(collided=True)['crash'][0] == 0.0  # no crash penalty in the thesis reward
+    assert terms(change=2.0)['action_rate'][0] == 0.0  # nor an action-rate term
 
 
 def test_invalid_reward_config_is_rejected():
@@ -66,6 +71,8 @@ def test_invalid_reward_config_is_rejected():
         RewardConfig(end_radius=0.0)
     with pytest.raises(ValueError, match='safety_radius'):
         RewardConfig(safety_radius=-1.0)
+    with pytest.raises(ValueError, match='action_rate_coef'):
+        RewardConfig(action_rate_coef=0.1)  # a reward for changing the action
 
 
 def test_ape_series_averages_running_episodes_only():

@@ -104,16 +104,33 @@ def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, pr
     scenario.write_text('waypoints: [[0, 0, 0], [50, 0, 0], [100, 0, 0]]\n'
                         'spheres: [{center: [20, 0.5, 0], radius: 2}]\n'
                         'start_offset_m: [0, 0]\n')
+    # The sim node prices each decision's change of the action as the env does.
     model = tiny_policy
     policy, trained = load_controller(model)
-    sim = dataclasses.replace(trained, reward=dataclasses.replace(trained.reward, max_steps=300))
+    sim = dataclasses.replace(trained, reward=dataclasses.replace(
+        trained.reward, max_steps=300, action_rate_coef=-0.25))
     config_file = tmp_path / 'sim.yaml'
     config_file.write_text(yaml.safe_dump(to_mapping(sim)))
+    statuses = {}
+    watcher.node.create_subscription(
+        conv.DiagnosticStatus, topics.STATUS,
+        lambda m: statuses.setdefault(conv.status_values(m)['step'], conv.status_values(m)),
+        topics.DEEP)
     twin_positions = lockstep_positions(procs, watcher, str(scenario), 2, config_file,
                                         '--controller', str(model))[::sim.decision_interval]
     expected = gym_positions(sim, str(scenario), 2, policy)
     assert len(twin_positions) == len(expected) == 31
     assert np.max(np.abs(twin_positions - expected)) < 1e-6
+    env = QuadPathColavEnv(str(scenario), sim)
+    obs, _ = env.reset(seed=2)
+    priced = []
+    for _ in range(30):
+        obs, _, _, _, info = env.step(policy.predict(obs)[0])
+        priced.append(info['reward_action_rate'])
+    twin_priced = [float(statuses[str(k)]['reward_action_rate']) for k in range(1, 301)]
+    assert sum(p != 0.0 for p in twin_priced) >= 20  # an untrained policy's changes
+    np.testing.assert_allclose(np.reshape(twin_priced, (30, 10)).sum(axis=1), priced,
+                               rtol=1e-9, atol=1e-12)
 
 
 def test_lockstep_twin_flies_the_envs_trajectory_in_the_realistic_world(tmp_path, procs,

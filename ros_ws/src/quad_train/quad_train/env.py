@@ -69,6 +69,8 @@ class QuadPathColavEnv(gym.Env):
     - ``r_s = -Σ ω_i²`` over body rates above 4π rad/s: smoothness (``reward_smooth``);
     - ``r_ca``: closeness-weighted collision-avoidance penalty (``reward_collision``);
     - ``r_prog = c_prog Δs``: progress, 0 in the thesis config (``reward_progress``);
+    - ``r_a = c_a |a_k - a_(k-1)|²`` at each decision: action rate, 0 in the thesis config
+      (``reward_action_rate``);
     - a one-off crash penalty on collision, 0 in the thesis config (``reward_crash``);
     - a one-off penalty when the summed reward falls below r_min, 0 in the thesis config
       (``reward_floor``).

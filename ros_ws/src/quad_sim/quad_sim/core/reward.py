@@ -46,6 +46,9 @@ class RewardConfig:
     """ε_c: floor of 1 - c in r_ca."""
     progress_coef: float = 0.0
     """c_prog: reward per metre of path progress (0 = thesis)."""
+    action_rate_coef: float = 0.0
+    """c_a: reward per unit of the squared change of the action from one decision to the
+    next, <= 0 (0 = thesis)."""
     crash_penalty: float = 0.0
     """Reward added once on the step of a collision (0 = thesis)."""
     floor_penalty: float = 0.0
@@ -70,6 +73,8 @@ class RewardConfig:
         for name in ('lookahead', 'closeness_scale', 'closeness_eps', 'end_radius'):
             if not getattr(self, name) > 0:
                 raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
+        if not self.action_rate_coef <= 0:
+            raise ValueError(f'action_rate_coef must be <= 0, got {self.action_rate_coef}')
         if self.max_steps < 1 or self.safety_radius < 0 or self.rate_threshold < 0:
             raise ValueError(
                 'max_steps must be >= 1 and safety_radius, rate_threshold >= 0, got '
@@ -89,6 +94,7 @@ def reward_terms(
     rates: np.ndarray,
     closeness: np.ndarray,
     progress_m: np.ndarray,
+    action_change: np.ndarray,
     collided: np.ndarray,
     config: RewardConfig,
     weights: np.ndarray,
@@ -100,13 +106,16 @@ def reward_terms(
         rates (ndarray (N, 3)): body rates, rad/s.
         closeness (ndarray (N, n_el, n_az)): closeness grid.
         progress_m (ndarray (N,)): path gained this step, m.
+        action_change (ndarray (N,)): squared norm of the change of the held action at this
+            step (nonzero only where a decision changed it).
         collided (ndarray (N,) bool): the state is in collision (the crash penalty applies).
         config: weights.
         weights (ndarray (n_el, n_az)): β from :func:`ray_weights`.
 
     Returns:
         dict of (N,) arrays: ``path``, ``smooth``, ``collision`` (before λ), ``progress``,
-        ``crash`` (each with its own coefficient) and ``total`` (the weighted sum).
+        ``action_rate``, ``crash`` (each with its own coefficient) and ``total`` (the weighted
+        sum).
     """
     r_pf = config.path_coef * (course_error**2 + elevation_error**2)
     r_s = -np.sum(np.where(np.abs(rates) > config.rate_threshold, rates * rates, 0.0), axis=-1)
@@ -116,8 +125,9 @@ def reward_terms(
     ratio *= ratio
     r_ca = -ratio.sum(axis=(-2, -1), dtype=np.float64) / weights.sum()
     r_prog = config.progress_coef * progress_m
+    r_act = config.action_rate_coef * action_change
     r_crash = np.where(collided, config.crash_penalty, 0.0)
     lam = config.path_weight
-    total = lam * r_pf + r_s + (1.0 - lam) * r_ca + r_prog + r_crash
+    total = lam * r_pf + r_s + (1.0 - lam) * r_ca + r_prog + r_act + r_crash
     return {'path': r_pf, 'smooth': r_s, 'collision': r_ca, 'progress': r_prog,
-            'crash': r_crash, 'total': total}
+            'action_rate': r_act, 'crash': r_crash, 'total': total}

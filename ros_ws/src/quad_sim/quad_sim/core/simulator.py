@@ -104,9 +104,8 @@ class BatchSimulator:
         closeness (ndarray (N, 1, 15, 15) float32): that of the latest decision's scan, as
             the LIDAR reported it.
         collided (ndarray (N,) bool): the current state is in collision.
-        action (ndarray (N, 4) float32): the action of the latest :meth:`step_actions`,
-            clipped to [-1, 1]; zeros after :meth:`reset` (observed with
-            ``config.observe_action``).
+        action (ndarray (N, 4) float32): the action of the latest :meth:`forces`, clipped to
+            [-1, 1]; zeros after :meth:`reset` (observed with ``config.observe_action``).
     """
 
     def __init__(self, num_vehicles: int, config: SimConfig = SimConfig()) -> None:
@@ -129,6 +128,7 @@ class BatchSimulator:
         self.navigation = np.zeros((n, nav_size), dtype=np.float32)
         self.closeness = np.zeros((n, 1, *config.lidar.shape), dtype=np.float32)
         self.action = no_action(n)
+        self._action_change = np.zeros(n)  # of the step forces() was called for, until scored
         self.ranges = np.full((n, *config.lidar.shape), config.lidar.max_range, np.float32)
         self._true_closeness = np.zeros((n, *config.lidar.shape), dtype=np.float32)
         self.path_end = np.zeros((n, 3))
@@ -265,16 +265,23 @@ class BatchSimulator:
 
     def step_actions(self, actions: np.ndarray) -> StepResult:
         """:meth:`step` with policy actions (N, 4) in [-1, 1] (:meth:`forces`)."""
-        result = self.step(self.forces(actions))
-        self.action[:] = held_action(actions)
-        return result
+        return self.step(self.forces(actions))
 
     def forces(self, actions: np.ndarray) -> np.ndarray:
         """The rotor forces (N, 4) that actions (N, 4) in [-1, 1] given at this step ask for
         (:func:`actions_to_forces`), flown from the vehicle side's :meth:`sensing`, after the
-        latency (:meth:`give`): call once per step, before :meth:`integrate`."""
-        return actions_to_forces(self.give(actions), self.sensing(), self.config,
-                                 self.integral)
+        latency (:meth:`give`): call once per step, before :meth:`integrate`. The action
+        given becomes :attr:`action`, and its change the action-rate term's at this step."""
+        forces = actions_to_forces(self.give(actions), self.sensing(), self.config,
+                                   self.integral)
+        held = held_action(actions)
+        if self.config.reward.action_rate_coef:  # (a few % of a single env's step)
+            change = held - self.action
+            # An episode's first decision changes nothing: the zeros before it never flew.
+            self._action_change = np.where(self.steps > 0, np.sum(change * change, axis=1),
+                                           0.0)
+        self.action[:] = held
+        return forces
 
     def give(self, actions: np.ndarray) -> np.ndarray:
         """The actions (N, 4) acting at this step when ``actions`` are given at it: with
@@ -359,10 +366,12 @@ class BatchSimulator:
             self.x[:, dynamics.ANGULAR_VELOCITY],
             self._true_closeness,
             tr.s - s_before,
+            self._action_change,
             self.collided,
             cfg.reward,
             self._weights,
         )
+        self._action_change[:] = 0.0  # a step flown by forces alone changes no action
         reward = terms.pop('total')
         self.total_reward += reward
         to_end = self.x[:, dynamics.POSITION] - self.path_end
