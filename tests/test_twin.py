@@ -24,18 +24,25 @@ from quad_train.env import QuadPathColavEnv
 from ros_harness import nodes_in_process
 
 
-def gym_positions(config: SimConfig, scenario: str, seed: int, ctl=None) -> np.ndarray:
+def gym_flight(config: SimConfig, scenario: str, seed: int, ctl=None
+               ) -> tuple[np.ndarray, list[dict]]:
     """Positions at every decision of one episode in the Gymnasium env (default: flown by
-    the baseline)."""
+    the baseline), and the info of each decision."""
     env = QuadPathColavEnv(scenario, config)
     obs, _ = env.reset(seed=seed)
     ctl = ctl if ctl is not None else BaselineController.for_config(config)
-    out = [env.sim.x[0, :3].copy()]
+    out, infos = [env.sim.x[0, :3].copy()], []
     while True:
-        obs, _, term, trunc, _ = env.step(ctl.predict(obs)[0])
+        obs, _, term, trunc, info = env.step(ctl.predict(obs)[0])
         out.append(env.sim.x[0, :3].copy())
+        infos.append(info)
         if term or trunc:
-            return np.array(out)
+            return np.array(out), infos
+
+
+def gym_positions(config: SimConfig, scenario: str, seed: int, ctl=None) -> np.ndarray:
+    """The positions of :func:`gym_flight`."""
+    return gym_flight(config, scenario, seed, ctl)[0]
 
 
 def lockstep_states(procs, watcher, scenario: str, seed: int, config_file, *args: str
@@ -118,15 +125,10 @@ def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, pr
         topics.DEEP)
     twin_positions = lockstep_positions(procs, watcher, str(scenario), 2, config_file,
                                         '--controller', str(model))[::sim.decision_interval]
-    expected = gym_positions(sim, str(scenario), 2, policy)
+    expected, infos = gym_flight(sim, str(scenario), 2, policy)
     assert len(twin_positions) == len(expected) == 31
     assert np.max(np.abs(twin_positions - expected)) < 1e-6
-    env = QuadPathColavEnv(str(scenario), sim)
-    obs, _ = env.reset(seed=2)
-    priced = []
-    for _ in range(30):
-        obs, _, _, _, info = env.step(policy.predict(obs)[0])
-        priced.append(info['reward_action_rate'])
+    priced = [info['reward_action_rate'] for info in infos]
     twin_priced = [float(statuses[str(k)]['reward_action_rate']) for k in range(1, 301)]
     assert sum(p != 0.0 for p in twin_priced) >= 20  # an untrained policy's changes
     np.testing.assert_allclose(np.reshape(twin_priced, (30, 10)).sum(axis=1), priced,
