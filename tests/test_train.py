@@ -210,6 +210,45 @@ def test_vec_env_flies_the_velocity_command_it_is_given():
     assert not np.allclose(states[0], states[1])  # other forces flew it elsewhere
 
 
+def test_a_stage_changes_the_autopilot_a_policy_is_trained_and_flown_with(tmp_path,
+                                                                          tiny_config):
+    base = dataclasses.replace(tiny_config, sim=dataclasses.replace(
+        tiny_config.sim, action='velocity_command'))
+    config = dataclasses.replace(base, stages=(
+        Stage(('3d',), 256), Stage(('3d',), 256, autopilot={'max_accel': 12.0})))
+    assert config.sim_at(0).autopilot == base.sim.autopilot
+    assert config.sim_at(1).autopilot == dataclasses.replace(base.sim.autopilot,
+                                                             max_accel=12.0)
+    with pytest.raises(ValueError, match=r'stages\[0\].autopilot: unknown key'):
+        dataclasses.replace(base, stages=(Stage(('3d',), 1, autopilot={'accel': 1.0}),))
+    with pytest.raises(ValueError, match='autopilot must be a mapping'):
+        Stage(('3d',), 1, autopilot=12.0)
+    train(config, tmp_path, progress=False)
+    assert load_controller(tmp_path / 'model.zip')[1].autopilot.max_accel == 12.0
+    first = load_controller(tmp_path / 'checkpoints' / 'step_000000256.zip')[1]
+    assert first.autopilot == base.sim.autopilot
+
+
+def test_vec_env_flies_the_autopilot_it_is_given():
+    from quad_sim.core.autopilot import AutopilotGains
+    from quad_train.vec_env import QuadVecEnv
+
+    env = QuadVecEnv(1, 'simple-1d', SimConfig(action='velocity_command'), seed=3)
+    env.reset()
+    x, nav = env.sim.x.copy(), env.sim.navigation.copy()
+    level_speed = []
+    for tilt in (40.0, 0.0):
+        env.sim.x[:], env.sim.navigation[:] = x, nav
+        env.set_attr('autopilot', AutopilotGains(max_tilt_deg=tilt))
+        assert env.sim.config.autopilot.max_tilt_deg == tilt
+        for _ in range(50):  # half a second at top speed along the path
+            env.step_async(np.array([[1.0, 0.0, 0.0, 0.0]]))
+            env.step_wait()
+        level_speed.append(np.hypot(*env.sim.x[0, 7:9]))
+    # From rest and level, a thrust held vertical (no tilt allowed) cannot push it forward.
+    assert level_speed[0] > 1.0 and level_speed[1] < 1e-9
+
+
 def test_a_stage_sim_config_round_trips_through_yaml(tmp_path):
     import yaml
 

@@ -23,14 +23,17 @@ from quad_sim.core.scenarios import ScenarioMix
 from quad_sim.core.scenarios import get_scenario
 
 PRESET_DIR = Path(__file__).with_name('presets')
+STAGE_SIM_FIELDS = ('reward', 'velocity_command', 'autopilot')
+"""The SimConfig sections a curriculum stage can change."""
 
 
 @dataclass(frozen=True)
 class Stage:
     """One curriculum stage: its scenarios (several = each episode draws one), its length and,
-    optionally, changes to the run's reward, velocity-command scaling and PPO settings from
-    its start on. Changes accumulate: a stage's config is the run's with the changes of every
-    stage up to it, so a preset states each change once, in the stage it starts."""
+    optionally, changes to the run's reward, velocity-command scaling, autopilot tuning and PPO
+    settings from its start on. Changes accumulate: a stage's config is the run's with the
+    changes of every stage up to it, so a preset states each change once, in the stage it
+    starts."""
 
     scenarios: tuple[str, ...]
     """Scenario names or YAML files."""
@@ -46,13 +49,16 @@ class Stage:
     velocity_command: dict[str, Any] | None = None
     """VelocityCommand fields that change from this stage on (its look-ahead, offsets, speed
     band, collision prevention): what a ``velocity_command`` action means."""
+    autopilot: dict[str, Any] | None = None
+    """AutopilotGains fields that change from this stage on: the loops that fly an action, so
+    that a policy can be trained on with the autopilot it is to fly with."""
 
     def __post_init__(self) -> None:
         if not self.scenarios or self.steps < 1:
             raise ValueError(f'a stage needs scenarios and steps >= 1, got {self}')
         if self.weights is not None and len(self.weights) != len(self.scenarios):
             raise ValueError(f'stage {self.scenarios}: one weight per scenario')
-        for name in ('reward', 'ppo', 'velocity_command'):
+        for name in ('ppo', *STAGE_SIM_FIELDS):
             if getattr(self, name) is not None and not isinstance(getattr(self, name), dict):
                 raise ValueError(f'stage {self.scenarios}: {name} must be a mapping of fields, '
                                  f'got {getattr(self, name)!r}')
@@ -166,12 +172,12 @@ class TrainConfig:
         return int(min(np.searchsorted(edges, step, side='right'), len(self.stages) - 1))
 
     def sim_at(self, stage: int) -> SimConfig:
-        """The simulator config of stage ``stage``: ``sim`` with the reward and
-        velocity-command changes of every stage up to it."""
+        """The simulator config of stage ``stage``: ``sim`` with the reward, velocity-command
+        and autopilot changes of every stage up to it."""
         sim = self.sim
         for k in range(stage + 1):
             changes = {name: _changed(getattr(sim, name), fields, f'stages[{k}].{name}')
-                       for name in ('reward', 'velocity_command')
+                       for name in STAGE_SIM_FIELDS
                        if (fields := getattr(self.stages[k], name))}
             sim = dataclasses.replace(sim, **changes) if changes else sim
         return sim

@@ -22,6 +22,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from quad_sim.core import decisions
 from quad_sim.core.actions import VelocityCommand
+from quad_sim.core.autopilot import AutopilotGains
 from quad_sim.core.config import SimConfig
 from quad_sim.core.reward import RewardConfig
 from quad_sim.core.scenarios import ScenarioSpec
@@ -83,6 +84,15 @@ class QuadVecEnv(VecEnv):
     @velocity_command.setter
     def velocity_command(self, value: VelocityCommand) -> None:
         self.sim.set_velocity_command(value)
+        self.config = self.sim.config
+
+    @property
+    def autopilot(self) -> AutopilotGains:
+        return self.config.autopilot
+
+    @autopilot.setter
+    def autopilot(self, value: AutopilotGains) -> None:
+        self.sim.set_autopilot(value)
         self.config = self.sim.config
 
     def _draw(self, rows: Iterable[int]) -> list:

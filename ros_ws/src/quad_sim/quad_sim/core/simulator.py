@@ -36,6 +36,7 @@ from quad_sim.core.actions import VelocityCommand
 from quad_sim.core.actions import checked_actions
 from quad_sim.core.actions import held_action
 from quad_sim.core.actions import no_action
+from quad_sim.core.autopilot import AutopilotGains
 from quad_sim.core.autopilot import actions_to_forces
 from quad_sim.core.clock import DecisionClock
 from quad_sim.core.config import SimConfig
@@ -156,6 +157,10 @@ class BatchSimulator:
         """What ``velocity_command`` actions mean from the next step on (a curriculum
         stage's)."""
         self.config = replace(self.config, velocity_command=command)
+
+    def set_autopilot(self, gains: AutopilotGains) -> None:
+        """The autopilot's tuning from the next step on (a curriculum stage's)."""
+        self.config = replace(self.config, autopilot=gains)
 
     def reset(self, rows: Sequence[int], scenarios: Sequence[Scenario]) -> None:
         """Start new episodes on ``rows`` from the given layouts (at rest, level, on heading)."""
