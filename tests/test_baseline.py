@@ -235,6 +235,28 @@ def test_velocity_command_lookahead_moves_the_line_of_sight():
         VelocityCommand(lookahead=0.0)
 
 
+def test_the_vertical_acceleration_limit_bounds_the_climb_and_not_the_horizontal():
+    # At rest, level, on a path north: 5 m/s turned 45 deg up asks for (7.07, 0, -7.07) m/s^2
+    # (velocity gain 2), within the 12 m/s^2 of max_accel. Held level, the collective is
+    # m (g + a_up); a vertical limit of 4 leaves a_up 4 and the horizontal 7.07 m/s^2, which
+    # tilts the thrust atan(7.07 / (g + 4)) forward: more than the unlimited 7.07 / (g + 7.07).
+    nav = np.zeros((1, 17))
+    speed, offsets = np.array([5.0]), np.array([[0.0, np.pi / 4, 0.0]])
+    thrusts, pitch_rates = [], []
+    for vertical in (None, 4.0):
+        gains = AutopilotGains(max_accel=12.0, max_tilt_deg=50.0, max_vertical_accel=vertical)
+        thrust, targets = Autopilot(P, gains).fly(nav, speed, offsets, 3.0)
+        thrusts.append(thrust[0])
+        pitch_rates.append(targets[0, 1])
+    up = 2.0 * 5.0 * np.sin(np.pi / 4)
+    assert thrusts == pytest.approx([-P.mass * (P.gravity + up), -P.mass * (P.gravity + 4.0)])
+    # The attitude loop asks for sin of the tilt (gain 8), nose down: a negative pitch rate.
+    assert pitch_rates == pytest.approx([-8.0 * np.sin(np.arctan2(up, P.gravity + up)),
+                                         -8.0 * np.sin(np.arctan2(up, P.gravity + 4.0))])
+    with pytest.raises(ValueError, match='max_vertical_accel'):
+        AutopilotGains(max_vertical_accel=-1.0)
+
+
 def test_course_blend_measures_the_errors_and_the_line_of_sight_from_the_heading_at_rest():
     # At rest, on a path north, facing 0.3 rad right of it: the simulator with the blend
     # observes the course error of the heading (0.3 / π); without it, that of a zero

@@ -84,6 +84,10 @@ class AutopilotGains:
     """Velocity loop, 1/s."""
     max_accel: float = 8.0
     """Limit of the commanded acceleration, m/s²."""
+    max_vertical_accel: float | None = None
+    """Limit of its vertical component, m/s², applied first (None: ``max_accel`` alone), as
+    PX4 bounds climb and descent apart from the horizontal (``MPC_ACC_UP_MAX``,
+    ``MPC_ACC_DOWN_MAX``, ``MPC_ACC_HOR_MAX``)."""
     max_tilt_deg: float = 40.0
     """Limit of the thrust tilt from vertical, deg."""
     attitude_gain: float = 8.0
@@ -110,6 +114,9 @@ class AutopilotGains:
                      'velocity_integral'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f'autopilot.{name} must be >= 0, got {getattr(self, name)}')
+        if self.max_vertical_accel is not None and not self.max_vertical_accel >= 0:
+            raise ValueError('autopilot.max_vertical_accel must be >= 0 or null, got '
+                             f'{self.max_vertical_accel}')
 
 
 class _NavIndex(NamedTuple):
@@ -130,6 +137,7 @@ class _Loop(NamedTuple):
     """The observation's course blend speed, m/s."""
     velocity_gain: float
     max_accel: float
+    max_vertical_accel: float
     max_tilt_tan: float
     attitude_gain: float
     max_rate: float
@@ -181,7 +189,10 @@ class Autopilot:
                                 NAVIGATION_INDEX['cross_track_error'],
                                 NAVIGATION_INDEX['vertical_track_error'])
         self._loop = _Loop(gains.lookahead, self.course_blend_speed, gains.velocity_gain,
-                           gains.max_accel, np.tan(np.radians(gains.max_tilt_deg)),
+                           gains.max_accel,
+                           np.inf if gains.max_vertical_accel is None
+                           else gains.max_vertical_accel,
+                           np.tan(np.radians(gains.max_tilt_deg)),
                            gains.attitude_gain, gains.max_rate, params.mass, params.gravity,
                            velocity_command.brake, safety_radius,
                            np.radians(velocity_command.guide_angle_deg), gains.velocity_integral,
@@ -328,6 +339,7 @@ def _fly_rows(nav, index, loop, lookahead, speed, offsets, positions, returns, h
                 integral[n, i] = min(max(integral[n, i] + loop.integral_gain * error * loop.dt,
                                          -loop.integral_limit), loop.integral_limit)
                 force[i] += integral[n, i]
+        force[2] = min(max(force[2], -loop.max_vertical_accel), loop.max_vertical_accel)
         norm = np.sqrt(force[0] ** 2 + force[1] ** 2 + force[2] ** 2)
         limit = min(1.0, loop.max_accel / max(norm, 1e-9))
         # Specific force the rotors must produce (NED): a - g e_z, tilt-limited.
