@@ -9,9 +9,14 @@
 #   the vehicle a fifth slow against the drag (3.9 m/s for 5), and a heavier one sagging;
 # - the stages, shorter, to fit 3 h on 2 cores with the costlier world (17 M decisions of
 #   0.1 s): the learning rate at 1e-4 from 7.5 M, +3 per metre of path from 10 M, the offsets
-#   on a 20 m line of sight from 11.5 M, +5 per metre from 13 M, the learning rate at 5e-5
+#   on a 20 m line of sight from 11.5 M, +5 per metre and an action-rate term (-0.05 per unit
+#   of squared action change a decision) from 13 M, the learning rate at 5e-5
 #   from 14.5 M and collision prevention (from the LIDAR's returns: stop 1.5 m short, brake
 #   3 m/s^2) from 15 M, for 2 M decisions;
+# - the action-rate term, from 13 M only: it prices the offsets' swing from one side to the
+#   other between decisions, which held the policy without it in front of walls and on open
+#   paths until time ran out; later (from 15 M) or larger (-0.1, -0.25) it did worse on the
+#   same draws (docs/training.md);
 # - no stage of course offsets up to 180 deg: in a run of fast's stages from scratch here the
 #   switch (at 14.5 M) took training success from 0.73 to 0.10, and 2.5 M decisions later
 #   it had not come back (0.21): the 17 M policy failed 94 % of 3d-obstacles episodes (ideal
@@ -25,7 +30,8 @@ stages:
   - {scenarios: *mix, weights: *weights, steps: 2500000, ppo: {learning_rate: 0.0001}}
   - {scenarios: *mix, weights: *weights, steps: 1500000, reward: {progress_coef: 3.0}}
   - {scenarios: *mix, weights: *weights, steps: 1500000, velocity_command: {lookahead: 20.0}}
-  - {scenarios: *mix, weights: *weights, steps: 1500000, reward: {progress_coef: 5.0}}
+  - {scenarios: *mix, weights: *weights, steps: 1500000,
+     reward: {progress_coef: 5.0, action_rate_coef: -0.05}}
   - {scenarios: *mix, weights: *weights, steps: 500000, ppo: {learning_rate: 0.00005}}
   - {scenarios: *mix, weights: *weights, steps: 2000000,
      velocity_command: {stop_distance: 1.5, brake: 3.0}}
