@@ -16,6 +16,7 @@ stages:
   reward: null
   ppo: null
   velocity_command: null
+  autopilot: null
 - scenarios:
   - 3d
   - 3d-offset
@@ -31,6 +32,7 @@ stages:
   ppo:
     learning_rate: 0.0001
   velocity_command: null
+  autopilot: null
 - scenarios:
   - 3d
   - 3d-offset
@@ -46,6 +48,7 @@ stages:
     progress_coef: 3.0
   ppo: null
   velocity_command: null
+  autopilot: null
 - scenarios:
   - 3d
   - 3d-offset
@@ -61,6 +64,7 @@ stages:
   ppo: null
   velocity_command:
     lookahead: 20.0
+  autopilot: null
 - scenarios:
   - 3d
   - 3d-offset
@@ -74,8 +78,10 @@ stages:
   - 0.2
   reward:
     progress_coef: 5.0
+    action_rate_coef: -0.05
   ppo: null
   velocity_command: null
+  autopilot: null
 - scenarios:
   - 3d
   - 3d-offset
@@ -91,6 +97,7 @@ stages:
   ppo:
     learning_rate: 5.0e-05
   velocity_command: null
+  autopilot: null
 - scenarios:
   - 3d
   - 3d-offset
@@ -107,6 +114,7 @@ stages:
   velocity_command:
     stop_distance: 1.5
     brake: 3.0
+  autopilot: null
 sim:
   params:
     mass: 0.5
@@ -134,6 +142,7 @@ sim:
     closeness_scale: 12.5
     closeness_eps: 0.05
     progress_coef: 1.0
+    action_rate_coef: 0.0
     crash_penalty: -2000.0
     floor_penalty: -500.0
     min_total: -2000.0
@@ -165,14 +174,15 @@ sim:
     cruise_speed: 5.0
     velocity_gain: 2.0
     max_accel: 12.0
+    max_vertical_accel: 6.0
     max_tilt_deg: 50.0
     attitude_gain: 8.0
     rate_gain: 25.0
+    yaw_rate_gain: 10.0
+    desaturate_yaw: true
     max_rate: 6.0
     lookahead: 3.0
     velocity_integral: 1.0
-    yaw_rate_gain: 10.0
-    desaturate_yaw: true
   disturbances:
     wind:
       mean_speed:

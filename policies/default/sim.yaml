@@ -24,6 +24,7 @@ reward:
   closeness_scale: 12.5
   closeness_eps: 0.05
   progress_coef: 5.0
+  action_rate_coef: -0.05
   crash_penalty: -2000.0
   floor_penalty: -500.0
   min_total: -2000.0
@@ -55,6 +56,7 @@ autopilot:
   cruise_speed: 5.0
   velocity_gain: 2.0
   max_accel: 12.0
+  max_vertical_accel: 6.0
   max_tilt_deg: 50.0
   attitude_gain: 8.0
   rate_gain: 25.0
