@@ -1,13 +1,12 @@
-# A candidate recipe, not shipped: robust.yaml with an action-rate term (-0.05 per unit of
-# squared action change a decision) from 13 M, with +5 per metre. Before 13 M it is
-# robust.yaml itself, and training is reproducible bit for bit, so with seed 1 its first 13 M
-# decisions are the shipped policy's run. That run was resumed once at 12.5 M; this policy
-# is its kept 12.5 M checkpoint (git history, commit 23ba952, runs/robust_seed1) resumed the
-# same way with this preset (4.5 M decisions, 33 min on one core):
-#   quad_train train --preset runs/robust_rate/preset.yaml --seed 1 \
-#       --resume <runs/robust_seed1/checkpoints/step_012500032.zip> --out runs/robust_rate
-# With the term at 0 the same resume gives the shipped policy again, episode for episode,
-# so the two are a paired comparison (docs/training.md, "A small action-rate term late").
+# A finding, not shipped: robust.yaml's recipe with no action-rate term, and the shipped
+# flight autopilot (50 deg, 12 m/s^2, yaw rate gain 10, desaturation) from 13 M and the 30 deg
+# guide from 15 M, so that the policy trains on what it flies. Its first 13 M decisions are
+# the shipped run's, bit for bit; resumed from that run's kept 12.5 M checkpoint (git
+# history, commit 23ba952, runs/robust_seed1):
+#   quad_train train --preset runs/fly_plain/preset.yaml --seed 1 \
+#       --resume <runs/robust_seed1/checkpoints/step_012500032.zip> --out runs/fly_plain
+# It stood before the horizontal wall far more (docs/training.md, "Trained on with the
+# flight autopilot from 13 M").
 # The shipped default's recipe, trained from scratch in one run in the realistic world
 # (quad_sim/profiles/realistic.yaml: wind and turbulence through drag, a randomised
 # airframe, slow rotors, a noisy drifting state estimate, a noisy LIDAR, 20 ms latency),
@@ -36,10 +35,11 @@ stages:
   - {scenarios: *mix, weights: *weights, steps: 1500000, reward: {progress_coef: 3.0}}
   - {scenarios: *mix, weights: *weights, steps: 1500000, velocity_command: {lookahead: 20.0}}
   - {scenarios: *mix, weights: *weights, steps: 1500000,
-     reward: {progress_coef: 5.0, action_rate_coef: -0.05}}
+     reward: {progress_coef: 5.0},
+     autopilot: {desaturate_yaw: true, max_accel: 12.0, max_tilt_deg: 50.0, yaw_rate_gain: 10.0}}
   - {scenarios: *mix, weights: *weights, steps: 500000, ppo: {learning_rate: 0.00005}}
   - {scenarios: *mix, weights: *weights, steps: 2000000,
-     velocity_command: {stop_distance: 1.5, brake: 3.0}}
+     velocity_command: {stop_distance: 1.5, brake: 3.0, guide_angle_deg: 30.0}}
 sim:
   action: velocity_command
   velocity_command: {min_speed: 4.0, max_speed: 6.0}
