@@ -169,7 +169,7 @@ sim:
     lookahead: null
     stop_distance: null
     brake: 3.0
-    guide_angle_deg: 30.0
+    guide_angle_deg: 45.0
   autopilot:
     cruise_speed: 5.0
     velocity_gain: 2.0

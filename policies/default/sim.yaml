@@ -51,7 +51,7 @@ velocity_command:
   lookahead: 20.0
   stop_distance: 1.5
   brake: 3.0
-  guide_angle_deg: 30.0
+  guide_angle_deg: 45.0
 autopilot:
   cruise_speed: 5.0
   velocity_gain: 2.0
