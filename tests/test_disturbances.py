@@ -291,7 +291,8 @@ def test_the_named_profiles_meet_the_realistic_floor_and_harsh_doubles_it():
     assert harsh.latency == pytest.approx(2 * real.latency)
 
 
-VEHICLE_SIDE = ('actions', 'autopilot', 'collision_prevention', 'baseline', 'sensing')
+VEHICLE_SIDE = ('actions', 'autopilot', 'collision_prevention', 'baseline', 'sensing',
+                'flight_controller', 'clock')
 WORLD = {'simulator', 'scenarios', 'disturbances', 'noise', 'reward', 'metrics'}
 
 

@@ -162,7 +162,7 @@ def test_lockstep_twin_flies_the_envs_trajectory_in_the_realistic_world(tmp_path
 
 def test_lockstep_twin_slides_along_a_sphere_as_the_env_does(tmp_path, procs, watcher):
     # The baseline flies velocity commands along the path, into a sphere on it; collision
-    # prevention from the LIDAR's returns, in the flight controller the sim node hosts,
+    # prevention from the LIDAR's returns, in the flight controller of the sim node,
     # holds it off the sphere, sliding along it, as in the env.
     scenario = tmp_path / 'sphere_on_path.yaml'
     scenario.write_text('waypoints: [[0, 0, 0], [50, 0, 0], [100, 0, 0]]\n'
@@ -178,10 +178,11 @@ def test_lockstep_twin_slides_along_a_sphere_as_the_env_does(tmp_path, procs, wa
     assert np.max(np.abs(twin_positions - expected)) < 1e-6
     gaps = np.linalg.norm(twin_positions - [25.0, 0, 0], axis=1) - 3.0
     assert 1.0 < gaps.min() < 1.0 + 1.5  # within the stop distance, outside the safety radius
-    # The policy node cannot run it: the flight controller is the sim node's.
-    policy = procs.node('policy_node', 'command:=rotor_forces', f'config:={config_file}')
-    assert policy.wait(60) == 2
-    assert 'collision prevention' in policy.stdout.read()
+    # A policy node that sends rotor forces hosts the flight controller itself, prevention
+    # and all, from the LIDAR node's scans: the same flight.
+    forces = lockstep_positions(procs, watcher, str(scenario), 0, config_file,
+                                '--command', 'rotor_forces')
+    assert np.max(np.abs(forces - expected)) < 1e-6
 
 
 def test_realtime_sim_keeps_stepping_and_survives_bad_commands(procs, watcher):

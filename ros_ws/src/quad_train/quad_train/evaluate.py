@@ -20,7 +20,6 @@ from quad_sim.controllers import Controller
 from quad_sim.controllers import flight_config_file
 from quad_sim.controllers import load_controller
 from quad_sim.core import metrics
-from quad_sim.core.clock import DecisionClock
 from quad_sim.core.config import SimConfig
 from quad_sim.core.scenarios import BUILTIN
 from quad_sim.core.scenarios import TRAINING
@@ -160,11 +159,12 @@ def fly(
     tty = sys.stderr.isatty()
     lead, tail = ('\r', '') if tty else ('', '\n')
     t = 0
-    clock = DecisionClock.for_config(config)
     for t in range(max_steps):
-        if clock.decides(t):  # the env's decisions: the action is held in between
-            actions = decide(controller, sim.observation(slice(None)))
-        result = sim.step_actions(actions)
+        # Every episode started together, so all decide at once (the flight controller holds
+        # the action in between).
+        deciding = sim.controller.due()[0]
+        result = sim.step_actions(decide(controller, sim.observation(slice(None)))
+                                  if deciding else None)
         positions[t + 1] = sim.x[:drawn, :3]
         errors[t] = np.hypot(sim.tracking.cross_track, sim.tracking.vertical_track)
         running_log[t] = running

@@ -4,8 +4,8 @@ A rate loop and mixing through the inverse of B turn a collective force and body
 into rotor forces (``rate_command`` actions stop there); above them, an LOS velocity loop and a
 geometric attitude loop fly a velocity relative to the path's line of sight
 (``velocity_command`` actions, and the baseline's cruise), through collision prevention where
-it is on. :func:`actions_to_forces` is the one dispatch from an action space to rotor forces
-that the simulator, the env and the twin's nodes all use.
+it is on. The :class:`~quad_sim.core.flight_controller.FlightController` runs them for the
+simulator, the env and the twin's nodes.
 
 The loops read only the vehicle side's :class:`~quad_sim.core.sensing.Sensing` (the
 navigation observation of the state estimate, and the LIDAR's returns for collision
@@ -22,11 +22,9 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from quad_sim.core import dynamics
 from quad_sim.core import frames
 from quad_sim.core.actions import RateCommand
 from quad_sim.core.actions import VelocityCommand
-from quad_sim.core.actions import action_to_forces
 from quad_sim.core.actions import checked_actions
 from quad_sim.core.collision_prevention import guide_into
 from quad_sim.core.dynamics import QuadParams
@@ -202,7 +200,8 @@ class Autopilot:
     def for_config(cls, config) -> Autopilot:
         """The autopilot of a :class:`~quad_sim.core.config.SimConfig` (its gains, actions
         and collision rule)."""
-        return _autopilot(config)
+        return cls(config.params, config.autopilot, config.velocity_command,
+                   config.course_blend_speed, config.reward.safety_radius)
 
     def fly(self, navigation: np.ndarray, speed: np.ndarray, offsets: np.ndarray,
             lookahead: float, sensing: Sensing | None = None,
@@ -252,35 +251,6 @@ class Autopilot:
 
 _NONE = np.zeros((0, 0, 3))
 _NO_HIT = np.zeros((0, 0), dtype=bool)
-
-
-_BUILT: list = [None, None]  # the latest config and its autopilot
-
-
-def _autopilot(config) -> Autopilot:
-    # Every step asks for the same config: compared by identity (hashing a SimConfig costs
-    # ~10 us, building an autopilot as much).
-    if _BUILT[0] is not config:
-        _BUILT[:] = [config, Autopilot(config.params, config.autopilot,
-                                       config.velocity_command, config.course_blend_speed,
-                                       config.reward.safety_radius)]
-    return _BUILT[1]
-
-
-def actions_to_forces(
-    actions: np.ndarray, sensing: Sensing, config, integral: np.ndarray | None = None,
-) -> np.ndarray:
-    """Rotor forces (N, 4) of policy actions (N, 4) in [-1, 1], as ``config.action`` (a
-    :class:`~quad_sim.core.config.SimConfig`) says, from the vehicles' ``sensing``: the
-    estimated body rates (``rate_command``), the navigation observation and the LIDAR's
-    returns (``velocity_command``, with its velocity loop's ``integral``, advanced in
-    place)."""
-    if config.action == 'rate_command':
-        return rate_command_to_forces(actions, sensing.estimate[:, dynamics.ANGULAR_VELOCITY],
-                                      config.rate_command, config.params)
-    if config.action == 'velocity_command':
-        return Autopilot.for_config(config).velocity_forces(actions, sensing, integral)
-    return action_to_forces(actions, config.params)
 
 
 @numba.njit(cache=True)

@@ -1,11 +1,8 @@
-"""When a controller decides, and the step loop that holds its action in between
-(docs/model.md §8, §12).
+"""The envs' step: one decision of N vehicles, and what it produced (docs/model.md §8).
 
-A controller decides on the first step of an episode and every ``decision_interval`` steps
-after (steps 0, N, 2N, ... of the episode); its action (:func:`~quad_sim.core.actions.held_action`)
-is held and flown by the autopilot at every step in between
-(:class:`~quad_sim.core.clock.DecisionClock` says when). The envs step with
-:func:`step_decision`.
+:func:`step_decision` gives the simulator's flight controller an action at a decision's first
+step and flies it held for the rest (the flight controller holds it); :func:`infos` is the
+envs' per-vehicle ``info``.
 """
 
 from __future__ import annotations
@@ -76,7 +73,7 @@ def step_decision(sim: BatchSimulator, actions: np.ndarray) -> Decision:
     out: list[dict[str, Any] | None] = [None] * n
     live = np.ones(n, dtype=bool)
     for step in range(interval):
-        result = sim.step_actions(actions)
+        result = sim.step_actions(actions if step == 0 else None)
         if terms is None:
             reward, terms = result.reward.copy(), dict(result.terms)
         else:

@@ -7,9 +7,10 @@ docs/model.md §7. It never resets by itself: callers reset the rows that ended 
 is the VecEnv's job).
 
 It holds both sides apart: the world (the true state, the spheres, the wind; collisions,
-reward and metrics are measured on it) and the vehicle side's :class:`Sensing` (the state
-estimate, the LIDAR's returns of its latest scan, taken at each decision), which is all the
-autopilot is handed.
+reward and metrics are measured on it) and the vehicle's
+:class:`~quad_sim.core.flight_controller.FlightController`, handed only the vehicle side's
+:class:`Sensing` (the state estimate, the LIDAR's returns of its latest scan, taken at each
+decision): actions go in through it, and only rotor forces come out.
 
 Episode end, checked after every step, first match wins:
 
@@ -33,15 +34,11 @@ import numpy as np
 from quad_sim.core import dynamics
 from quad_sim.core import lidar
 from quad_sim.core.actions import VelocityCommand
-from quad_sim.core.actions import checked_actions
-from quad_sim.core.actions import held_action
-from quad_sim.core.actions import no_action
 from quad_sim.core.autopilot import AutopilotGains
-from quad_sim.core.autopilot import actions_to_forces
-from quad_sim.core.clock import DecisionClock
 from quad_sim.core.config import SimConfig
 from quad_sim.core.disturbances import WorldState
 from quad_sim.core.disturbances import noisy_ranges
+from quad_sim.core.flight_controller import FlightController
 from quad_sim.core.guidance import Tracking
 from quad_sim.core.noise import episode_key
 from quad_sim.core.observation import lidar_grid
@@ -105,8 +102,8 @@ class BatchSimulator:
         closeness (ndarray (N, 1, 15, 15) float32): that of the latest decision's scan, as
             the LIDAR reported it.
         collided (ndarray (N,) bool): the current state is in collision.
-        action (ndarray (N, 4) float32): the action of the latest :meth:`forces`, clipped to
-            [-1, 1]; zeros after :meth:`reset` (observed with ``config.observe_action``).
+        controller (FlightController): the vehicles' on-board loops, which every action
+            goes through (:meth:`forces`).
     """
 
     def __init__(self, num_vehicles: int, config: SimConfig = SimConfig()) -> None:
@@ -128,39 +125,45 @@ class BatchSimulator:
         nav_size = len(navigation_fields(config.lookaheads))
         self.navigation = np.zeros((n, nav_size), dtype=np.float32)
         self.closeness = np.zeros((n, 1, *config.lidar.shape), dtype=np.float32)
-        self.action = no_action(n)
+        self.controller = FlightController(n, config)
         self._action_change = np.zeros(n)  # of the step forces() was called for, until scored
         self.ranges = np.full((n, *config.lidar.shape), config.lidar.max_range, np.float32)
         self._true_closeness = np.zeros((n, *config.lidar.shape), dtype=np.float32)
         self.path_end = np.zeros((n, 3))
         self.tracking = _zero_tracking(n, len(config.lookaheads))
-        self._clock = DecisionClock.for_config(config)
         self.world = WorldState(n, config.disturbances, config.params)
         self._estimate = self.x.copy()
         self._estimated_tracking = (_zero_tracking(n, len(config.lookaheads))
                                     if config.disturbances.estimate.active else self.tracking)
         self.returns, self.hit = no_returns(n, config.lidar)
-        self.integral = np.zeros((n, 3))
-        self._latency = config.disturbances.latency_steps(config.params.step_size)
-        self._given = np.zeros((self._latency + 1, n, 4))
 
     @property
     def state(self) -> dynamics.QuadState:
         return dynamics.QuadState(self.x)
 
+    @property
+    def action(self) -> np.ndarray:
+        """(N, 4) float32: the held action, clipped to [-1, 1]; zeros after :meth:`reset`
+        (observed with ``config.observe_action``)."""
+        return self.controller.action
+
     def set_reward(self, reward: RewardConfig) -> None:
         """Reward and episode limits for every step from now on (a curriculum stage's)."""
         self._reward_index = self.config.lookaheads.index(reward.lookahead)
-        self.config = replace(self.config, reward=reward)
+        self._configure(replace(self.config, reward=reward))
 
     def set_velocity_command(self, command: VelocityCommand) -> None:
         """What ``velocity_command`` actions mean from the next step on (a curriculum
         stage's)."""
-        self.config = replace(self.config, velocity_command=command)
+        self._configure(replace(self.config, velocity_command=command))
 
     def set_autopilot(self, gains: AutopilotGains) -> None:
         """The autopilot's tuning from the next step on (a curriculum stage's)."""
-        self.config = replace(self.config, autopilot=gains)
+        self._configure(replace(self.config, autopilot=gains))
+
+    def _configure(self, config: SimConfig) -> None:
+        self.config = config
+        self.controller.configure(config)
 
     def reset(self, rows: Sequence[int], scenarios: Sequence[Scenario]) -> None:
         """Start new episodes on ``rows`` from the given layouts (at rest, level, on heading)."""
@@ -194,10 +197,9 @@ class BatchSimulator:
         self.x[rows] = dynamics.QuadState.at_rest(starts, euler).x
         self.steps[rows] = 0
         self.total_reward[rows] = 0.0
-        self.action[rows] = no_action(len(rows))
+        self.controller.reset(rows)
         self.world.reset(rows, np.array([episode_key(sc.start_position, sc.waypoints)
                                          for sc in scenarios], dtype=np.uint64))
-        self.integral[rows] = 0.0
         if self.config.disturbances.estimate.active:
             self._estimate[rows] = self.world.estimate(self.x[rows], self.steps[rows], rows)
         self._sense(rows)
@@ -228,7 +230,7 @@ class BatchSimulator:
         self.ranges[rows] = ranges
         self.navigation[rows] = nav
         self._true_closeness[rows] = lidar_grid(ranges, cfg.lidar.max_range)[:, 0]
-        scanning = np.flatnonzero(self._clock.decides(steps))
+        scanning = np.flatnonzero(self.controller.clock.decides(steps))
         if scanning.size:
             index = scanning if full else np.asarray(rows)[scanning]
             seen_ranges = ranges[scanning]
@@ -268,45 +270,35 @@ class BatchSimulator:
         return observation_dict(self.navigation[rows].copy(), self.closeness[rows].copy(),
                                 self.action[rows].copy(), self.config.observe_action)
 
-    def step_actions(self, actions: np.ndarray) -> StepResult:
-        """:meth:`step` with policy actions (N, 4) in [-1, 1] (:meth:`forces`)."""
+    def step_actions(self, actions: np.ndarray | None = None) -> StepResult:
+        """:meth:`step` with policy actions (N, 4) in [-1, 1] given at this step, or None to
+        fly the held ones on (:meth:`forces`)."""
         return self.step(self.forces(actions))
 
-    def forces(self, actions: np.ndarray) -> np.ndarray:
-        """The rotor forces (N, 4) that actions (N, 4) in [-1, 1] given at this step ask for
-        (:func:`actions_to_forces`), flown from the vehicle side's :meth:`sensing`, after the
-        latency (:meth:`give`): call once per step, before :meth:`integrate`. The action
-        given becomes :attr:`action`, and its change the action-rate term's at this step."""
-        forces = actions_to_forces(self.give(actions), self.sensing(), self.config,
-                                   self.integral)
-        held = held_action(actions)
-        if self.config.reward.action_rate_coef:  # (a few % of a single env's step)
-            change = held - self.action
-            # An episode's first decision changes nothing: the zeros before it never flew.
-            self._action_change = np.where(self.steps > 0, np.sum(change * change, axis=1),
-                                           0.0)
-        self.action[:] = held
-        return forces
-
-    def give(self, actions: np.ndarray) -> np.ndarray:
-        """The actions (N, 4) acting at this step when ``actions`` are given at it: with
-        latency, those given ``latency`` steps before (an episode's first until then).
-        Every step must give its action once, whatever flies it (the twin's failsafe too).
+    def forces(self, actions: np.ndarray | None = None) -> np.ndarray:
+        """The rotor forces (N, 4) the flight controller flies at this step from the
+        vehicle side's :meth:`sensing` (:meth:`FlightController.act`): with ``actions`` (N,
+        4) in [-1, 1], a decision given now, which becomes :attr:`action` and whose change
+        is the action-rate term's at this step; None, the held action flies on. Call once
+        per step, before :meth:`integrate` (:meth:`skip` for a step flown by other forces).
 
         Raises:
             ValueError: actions of the wrong shape, or NaN/inf among them.
         """
-        actions = checked_actions(actions)
-        if actions.shape[0] != self.num_vehicles:
-            raise ValueError(f'actions must have shape ({self.num_vehicles}, 4), got '
-                             f'{actions.shape}')
-        if not self._latency:
-            return actions
-        every = np.arange(self.num_vehicles)
-        first = self.steps == 0
-        self._given[:, first] = actions[first]  # before its first command: that command
-        self._given[self.steps % (self._latency + 1), every] = actions
-        return self._given[(self.steps - self._latency) % (self._latency + 1), every]
+        before = self.controller.action
+        forces = self.controller.act(self.sensing(), actions)
+        if actions is not None and self.config.reward.action_rate_coef:
+            change = self.controller.action - before
+            # An episode's first decision changes nothing: the zeros before it never flew.
+            self._action_change = np.where(self.steps > 0, np.sum(change * change, axis=1),
+                                           0.0)
+        return forces
+
+    def skip(self) -> None:
+        """Tell the flight controller that this step flies rotor forces from elsewhere (the
+        twin's failsafe): its clock and latency queue move on, its loops do not run. Call
+        instead of :meth:`forces`, before :meth:`integrate`."""
+        self.controller.skip()
 
     def step(self, forces: np.ndarray) -> StepResult:
         """Apply rotor forces (N, 4), N, for one step and evaluate the new state:

@@ -11,14 +11,17 @@ answers. ``command`` says which: ``action`` publishes the action once per decisi
 ``cmd/action`` (the sim node flies it through the action space's inner loops until the next
 decision, so in lockstep the loop goes round once per decision); ``rotor_forces`` publishes on
 ``cmd/rotor_forces`` the forces of the held action at every state, for a simulator that takes
-rotor forces only; ``auto`` (the default) sends actions where the sim shares this node's config
-(the ``config`` parameter, which the twin and the launch file give every node) and rotor forces
-where the node flies a trained policy's own config, which the sim does not know (a config with
-collision prevention takes actions: it runs in the flight controller the sim node hosts). It waits
-for the scan with the state's stamp only where the controller reads one: a trained policy's
-decisions (and the first state it sees, if it joined mid-episode). The held action in between
-is flown from the state alone, and so is the baseline, which never looks at the LIDAR and does
-not subscribe to it: in lockstep the LIDAR node is off the loop's critical path there. A stamp
+rotor forces only: the node then hosts the vehicle's
+:class:`~quad_sim.core.flight_controller.FlightController` itself (the autopilot, collision
+prevention from the scans, the config's latency), as the sim node does for actions; ``auto``
+(the default) sends actions where the sim shares this node's config (the ``config``
+parameter, which the twin and the launch file give every node) and rotor forces where the
+node flies a trained policy's own config, which the sim does not know. It waits for the scan
+with the state's stamp only where something reads one: a trained policy's decisions (and the
+first state it sees, if it joined mid-episode), and collision prevention's in rotor-forces
+mode. The held action in between is flown from the state alone (with the decision's scan held),
+and so is the baseline sending actions, which never looks at the LIDAR and does not subscribe to
+it: in lockstep the LIDAR node is off the loop's critical path there. A stamp
 it has answered before gets the same command again (the sim re-sends states in lockstep); a
 stamp that does not follow the previous one by one step starts a new episode (tracking restarts
 at s = 0). ``busy_poll`` > 0 (the twin sets it in lockstep) keeps it polling for the next state
@@ -40,16 +43,17 @@ from quad_sim.controllers import BASELINE
 from quad_sim.controllers import load_controller
 from quad_sim.core.actions import held_action
 from quad_sim.core.actions import no_action
-from quad_sim.core.autopilot import actions_to_forces
 from quad_sim.core.baseline import BaselineController
 from quad_sim.core.clock import DecisionClock
 from quad_sim.core.config import SimConfig
+from quad_sim.core.flight_controller import FlightController
 from quad_sim.core.observation import lidar_grid
 from quad_sim.core.observation import observation_dict
 from quad_sim.core.observation import observe_navigation
 from quad_sim.core.path import QPMI
 from quad_sim.core.sensing import Sensing
 from quad_sim.core.sensing import no_returns
+from quad_sim.core.sensing import scan_returns
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics
@@ -93,7 +97,7 @@ class PolicyNode(Node):
         # A policy flies its own flight config unless one is given (and checked against it).
         self.controller, self.config = load_controller(
             name, SimConfig.from_yaml(config_file) if config_file else None, threads)
-        self.reads_scan = not isinstance(self.controller, BaselineController)
+        self.policy_reads_scan = not isinstance(self.controller, BaselineController)
         # Where the sim does not share this node's config, it cannot know the action space.
         own_config = not config_file and name != BASELINE
         self.clock = DecisionClock.for_config(self.config)
@@ -106,7 +110,6 @@ class PolicyNode(Node):
         self.first_tick = 0  # of the current episode
         self.prepared: tuple[tuple[int, int], tuple[np.ndarray, np.ndarray, int]] | None = None
         self.tracking = None  # at the previous step, None at the start of an episode
-        self.integral = np.zeros((1, 3))  # rotor forces: the velocity loop's, this episode
         self.action: np.ndarray | None = None  # of the current decision
         self.decided: tuple[int, int] | None = None  # the stamp of the latest decision
         # The latest latencies (a bounded window: a long run must not grow the node).
@@ -114,11 +117,12 @@ class PolicyNode(Node):
         self.commands = 0  # decisions timed, in all
         self.codec = wire.CloudCodec(self.config.lidar.shape)
         self.sends_actions = command == 'action' or (command == 'auto' and not own_config)
-        if not self.sends_actions and self.config.prevents_collisions:
-            raise ValueError(
-                'collision prevention (velocity_command.stop_distance) runs in the flight '
-                'controller the sim node hosts: send actions (command:=action, or auto with the '
-                "policy's config file given to every node as config:=..., twin --config)")
+        # Rotor forces: the vehicle's flight controller runs here, on the latest decision's
+        # scan (collision prevention's returns), held between decisions as in the sim.
+        self.flight = None if self.sends_actions else FlightController(1, self.config)
+        self.returns, self.hit = no_returns(1, self.config.lidar)
+        self.reads_scan = self.policy_reads_scan or (not self.sends_actions
+                                                     and self.config.prevents_collisions)
         self.pub = self.create_publisher(
             conv.JointState, topics.ACTION if self.sends_actions else topics.COMMAND,
             topics.STREAM)
@@ -174,7 +178,8 @@ class PolicyNode(Node):
         if self.clock.starts_episode(self.last_tick, tick):
             self.tracking = None  # a new episode: tracking restarts at s = 0
             self.decided = None
-            self.integral[:] = 0.0
+            if self.flight is not None:
+                self.flight.reset([0])
             self.first_tick = tick
         self.last_tick = tick
         self.tracking, nav = observe_navigation(self.path, x[None], self.config.lookaheads,
@@ -224,9 +229,11 @@ class PolicyNode(Node):
                 return  # the sim flies the held action
             msg = wire.action(self.action[0], self.config.action, key)
         else:
-            sensing = Sensing(x[None], nav, *no_returns(1, self.config.lidar))
-            msg = wire.command(
-                actions_to_forces(self.action, sensing, self.config, self.integral)[0], key)
+            if ranges is not None:  # the decision's scan, as the sim's flight controller
+                self.returns, self.hit = scan_returns(ranges[None], x[None], self.config.lidar)
+            forces = self.flight.act(Sensing(x[None], nav, self.returns, self.hit),
+                                     self.action if deciding else None)
+            msg = wire.command(forces[0], key)
         self.last = (key, msg)
         self.pub.publish(msg)
         if self.busy_poll:
@@ -237,7 +244,7 @@ class PolicyNode(Node):
         """The controller's action (1, 4) for one observation (``held``: the action (1, 4)
         of the last decision; ``ranges`` None: the baseline, which reads the navigation
         only), timed."""
-        if ranges is None:
+        if ranges is None or not self.policy_reads_scan:
             obs = {'navigation': nav}
         else:
             grid = lidar_grid(ranges[None], self.config.lidar.max_range)

@@ -11,13 +11,14 @@ status go out only while something subscribes to them; the episode's end always 
 
 It flies either command it is sent, stamped with the stamp of the state it answers: rotor
 forces (``cmd/rotor_forces``, applied as they are) or a policy's action (``cmd/action``, of
-its config's action space), which it holds until the next decision and flies through that
-action space's inner loops (the autopilot's velocity, attitude and rate loops for
-``velocity_command``) at every step, as the Gymnasium env does: an autopilot on board runs the
-fast loops, and the policy node only decides, every ``decision_interval`` steps. The node
-hosts that flight controller, and hands it only the vehicle side's ``Sensing`` (the estimate,
-and the returns of its LIDAR model's latest scan: the LIDAR node's scan, drawn with the same
-keys, docs/model.md §13.7), with the config's latency.
+its config's action space), which its simulator's
+:class:`~quad_sim.core.flight_controller.FlightController` holds until the next decision and
+flies through that action space's inner loops (the autopilot's velocity, attitude and rate
+loops for ``velocity_command``) at every step, as the Gymnasium env does: an autopilot on
+board runs the fast loops, and the policy node only decides, every ``decision_interval``
+steps. The flight controller is handed only the vehicle side's ``Sensing`` (the estimate, and
+the returns of its LIDAR model's latest scan: the LIDAR node's scan, drawn with the same keys,
+docs/model.md §13.7), with the config's latency.
 
 - ``lockstep``: step k runs only when the command stamped with step k's time arrives (with a
   held action: at the decisions' steps only; the steps in between follow at once); the
@@ -135,7 +136,8 @@ class SimNode(Node):
         self.last_terms: dict[str, np.ndarray] = {}
         self.end_reason = ''
         self.command: np.ndarray | None = None  # the latest rotor forces (realtime)
-        self.held: np.ndarray | None = None  # the latest action (1, 4); None: forces commands
+        self.acting = False  # the latest command is an action (else rotor forces)
+        self.new_action: np.ndarray | None = None  # realtime: arrived, not flown yet (1, 4)
         self.command_wall = -math.inf
         self.clock = DecisionClock.for_config(self.config)
         self.missed = 0
@@ -209,7 +211,8 @@ class SimNode(Node):
         # then the first state goes out again every resend period, so a controller that is
         # still loading (a trained policy takes seconds) costs no failsafe steps.
         self.armed = self.mode == 'lockstep'
-        self.held = None  # the episode's first decision is still to come
+        self.acting = False  # the episode's first decision is still to come
+        self.new_action = None
         self.sends = 0  # of the current state
         self.first_step_wall: float | None = None  # monotonic time of the episode's first step
         self.end_reason = ''
@@ -304,15 +307,15 @@ class SimNode(Node):
         return {'latency_median_ms': round(float(np.median(values)), 3),
                 'latency_p99_ms': round(float(np.percentile(values, 99)), 3)}
 
-    def step(self, forces: np.ndarray | None) -> None:
-        """One step with rotor forces (4,), or None: those of the held action."""
+    def step(self, forces: np.ndarray | None = None, action: np.ndarray | None = None) -> None:
+        """One step with rotor forces (4,), or else through the flight controller: with
+        ``action`` (1, 4), a decision given now; None, the held action."""
         if self.sim.steps[0] == 0:
             self.first_step_wall = time.monotonic()
         if forces is None:
-            self.sim.integrate(self.sim.forces(self.held))
-        else:
-            if self.held is not None:  # a failsafe step: the latency still records the action
-                self.sim.give(self.held)
+            self.sim.integrate(self.sim.forces(action))
+        else:  # its clock and latency queue still move on (a failsafe step between actions)
+            self.sim.skip()
             self.sim.integrate(forces[None, :])
         self.tick += 1
         self.sends = 0
@@ -364,7 +367,8 @@ class SimNode(Node):
                     f'ignored a command stamped {stamp}: not one of the states of this episode '
                     'published within its freshness', throttle_duration_sec=1.0)
                 return
-            self.command, self.held, self.command_wall = forces, action, time.monotonic()
+            self.command, self.new_action, self.command_wall = forces, action, time.monotonic()
+            self.acting = action is not None
             sent = self.published.get(stamp)
             if sent is not None:
                 self.latency_ms.append(1e3 * (self.command_wall - sent))
@@ -373,12 +377,11 @@ class SimNode(Node):
             # subscriber we already see may not see us yet, and gets that time to match.
             if self.sim.steps[0] == 0 and self.sends < 2:
                 return
-            self.held = action
-            self.step(forces)
+            self.acting = action is not None
+            self.step(forces, action)
             # The held action flies on, without waiting, up to the next decision's state.
-            while (self.running and self.held is not None
-                   and not self.clock.decides(self.tick)):
-                self.step(None)
+            while self.running and self.acting and not self.sim.controller.due()[0]:
+                self.step()
 
     def answers_recent_state(self, stamp: tuple[int, int]) -> bool:
         """Whether ``stamp`` is that of a state of this episode that this sim published no
@@ -409,15 +412,16 @@ class SimNode(Node):
                 if self.waiting % max(1, round(self.resend_period / self.dt)) == 0:
                     self.publish_state()
                 return
-        limit = self.command_timeout + (self.clock.period if self.held is not None else 0.0)
+        limit = self.command_timeout + (self.clock.period if self.acting else 0.0)
         fresh = time.monotonic() - self.command_wall <= limit
         if not fresh:
             self.missed += 1
             self.get_logger().warn(
                 f'no command for {limit:g} s: failsafe hover forces '
                 f'({self.missed} steps so far)', throttle_duration_sec=1.0)
-        if fresh and self.held is not None:
-            self.step(None)
+        if fresh and self.acting:
+            self.step(action=self.new_action)  # None once flown: the held one flies on
+            self.new_action = None
         else:
             hover = np.full(4, self.config.params.hover_force)
             self.step(self.command if fresh and self.command is not None else hover)
