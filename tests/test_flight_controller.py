@@ -13,9 +13,9 @@ from quad_sim.core.config import SimConfig
 from quad_sim.core.disturbances import Disturbances
 from quad_sim.core.flight_controller import FlightController
 from quad_sim.core.scenarios import get_scenario
-from quad_sim.core.simulator import BatchSimulator
 from quad_sim.core.sensing import Sensing
 from quad_sim.core.sensing import no_returns
+from quad_sim.core.simulator import BatchSimulator
 
 CONFIG = SimConfig()
 
@@ -59,7 +59,7 @@ def test_latency_acts_the_action_given_its_steps_before_and_skipped_steps_count(
     ctl = FlightController(1, SimConfig(disturbances=Disturbances(latency=0.03)))
     given = [np.full((1, 4), v) for v in (-0.5, -0.2, 0.1, 0.4, 0.7)]
     acting = []
-    for k, a in enumerate(given):
+    for a in given:
         acting.append(ctl.act(sensing(1), a))
     ctl.skip()
     acting.append(ctl.act(sensing(1)))

@@ -58,8 +58,7 @@ def test_thesis_preset_builds_the_thesis_network(tmp_path):
     out = policy.features_extractor.cnn[:1](grid)
     rolled = policy.features_extractor.cnn[:1](torch.roll(grid, 3, dims=3))
     assert torch.allclose(torch.roll(out, 3, dims=3), rolled, atol=1e-6)
-    # Loaded for flying, one observation (PyTorch's own convolution) and a batch (oneDNN's)
-    # give SB3's actions.
+    # Loaded for flying (in float64), one observation and a batch give SB3's actions.
     controller = PolicyController(save_policy(model, tmp_path / 'thesis', config.sim))
     rng = np.random.default_rng(1)
     for n in (1, 32):
@@ -67,7 +66,6 @@ def test_thesis_preset_builds_the_thesis_network(tmp_path):
                'lidar': rng.uniform(0, 1, (n, 1, 15, 15)).astype(np.float32)}
         expected, _ = model.predict(controller.normalize(obs), deterministic=True)
         np.testing.assert_allclose(controller.predict(obs)[0], expected, atol=1e-6)
-    assert torch.backends.mkldnn.enabled  # restored after the call
 
 
 @pytest.mark.parametrize('name', sorted(EXTRACTORS))
@@ -116,17 +114,24 @@ def test_tiny_run_saves_resumes_and_loads(tmp_path, tiny_config):
     obs['action'] = np.zeros((3, 4), np.float32)
     actions, _ = controller.predict(obs)
     assert actions.shape == (3, 4) and np.all(np.abs(actions) <= 1.0)
-    # Its fast path gives SB3's own predict, batched and single, bit for bit.
+    # Its fast path gives SB3's own predict (float32: to its rounding), batched and single,
+    # and an observation's action does not depend on its batch, bit for bit (in float32 a
+    # batch of one sums in another order than a batch of five).
     rng = np.random.default_rng(0)
     obs = {'navigation': rng.normal(0, 3, (5, 17)).astype(np.float32),
            'lidar': rng.uniform(0, 1, (5, 1, 15, 15)).astype(np.float32),
            'action': rng.uniform(-1, 1, (5, 4)).astype(np.float32)}
-    expected, _ = controller.model.predict(controller.normalize(obs), deterministic=True)
-    np.testing.assert_array_equal(controller.predict(obs)[0], expected)
-    single = {k: v[2] for k, v in obs.items()}  # (a batch of one sums in another order)
-    expected, _ = controller.model.predict(controller.normalize(single), deterministic=True)
-    assert expected.shape == (4,)
-    np.testing.assert_array_equal(controller.predict(single)[0], expected)
+    sb3 = PPO.load(again, device='cpu')
+    batch = controller.predict(obs)[0]
+    expected, _ = sb3.predict(controller.normalize(obs), deterministic=True)
+    np.testing.assert_allclose(batch, expected, atol=1e-6)
+    for k in range(5):
+        single = {key: v[k] for key, v in obs.items()}
+        one = controller.predict(single)[0]
+        assert one.shape == (4,) and one.dtype == np.float32
+        np.testing.assert_array_equal(one, batch[k])
+    np.testing.assert_array_equal(controller.predict({k: v[1:4] for k, v in obs.items()})[0],
+                                  batch[1:4])
 
 
 def test_stage_lookup_and_bad_configs(tiny_config):

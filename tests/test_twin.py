@@ -21,6 +21,7 @@ from quad_sim.core.dynamics import QuadParams
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import topics
 from quad_train.env import QuadPathColavEnv
+from quad_train.evaluate import fly
 from ros_harness import nodes_in_process
 
 
@@ -158,6 +159,25 @@ def test_lockstep_twin_flies_the_envs_trajectory_in_the_realistic_world(tmp_path
     # And the world is not the ideal one: the ideal env flies elsewhere.
     ideal = gym_positions(sim, str(scenario), 2, policy)
     assert np.max(np.abs(ideal - expected)) > 0.1
+
+
+@pytest.mark.expensive
+@pytest.mark.parametrize('profile', ['ideal', 'realistic'])
+def test_lockstep_twin_flies_the_shipped_policys_whole_episode_as_evaluate_does(
+        procs, watcher, profile):
+    # The shipped policy on 3d-obstacles from its first step to its end (seven thousand steps
+    # and more), in each world: the twin, whose policy node decides on one observation at a
+    # time, and evaluate, which decides for its episodes in one batch, fly the same episode.
+    # Each step goes through one flight controller, and the policy's action does not depend
+    # on its batch.
+    shipped = Path(__file__).resolve().parents[1] / 'policies' / 'default'
+    truth, _ = lockstep_states(procs, watcher, '3d-obstacles', 0, shipped / 'sim.yaml',
+                               '--controller', str(shipped), '--profile', profile)
+    controller, config = load_controller(shipped)
+    flight = fly(controller, '3d-obstacles', range(3), 0, config.with_profile(profile))
+    expected = flight.trajectories[0]
+    assert len(truth) == len(expected) > 5000
+    assert np.max(np.abs(truth[:, :3] - expected)) < 1e-6
 
 
 def test_lockstep_twin_slides_along_a_sphere_as_the_env_does(tmp_path, procs, watcher):

@@ -12,12 +12,15 @@ import numpy as np
 from quad_policy.files import PolicyFiles
 from quad_policy.files import normalization_beside
 
-_ONEDNN_MIN_BATCH = 8
-"""Observations per call above which the policy's convolutions run on oneDNN."""
-
 
 class PolicyController:
     """An SB3 PPO policy with the observation normalisation it was trained with.
+
+    It flies its network in float64, so that an observation's action does not depend on what
+    else is in its batch: in float32, a batch of one and one of four already round the same
+    observation's action differently (by up to 3e-7), and over a 7,000-step episode of the
+    realistic world that alone moved where the vehicle ended by 0.2 m and its length by 219
+    steps. In float64 those differences stay below the float32 action's rounding.
 
     Args:
         model_file: the ``.zip`` saved by SB3.
@@ -51,6 +54,7 @@ class PolicyController:
         except Exception as err:  # SB3 raises many types for a corrupt zip
             raise ValueError(f'cannot load policy {model_file}: {err}') from err
         self._keys = frozenset(self.model.observation_space.spaces)
+        self.model.policy.double()
         self.normalizer = None
         if normalize_file is None:
             beside = normalization_beside(model_file)
@@ -93,7 +97,8 @@ class PolicyController:
     ) -> tuple[np.ndarray, None]:
         """SB3's ``PPO.predict`` of the normalised observation, batched ``(N, ...)`` or single,
         without its per-call space checks and conversions: on one observation (the policy
-        node's every step) they cost as much as the network. The same actions (tested)."""
+        node's every step) they cost as much as the network. In float64 (see the class), the
+        same actions to float32's rounding (tested)."""
         import torch
 
         missing = self._keys - observation.keys()
@@ -102,18 +107,15 @@ class PolicyController:
                              f'{sorted(self._keys)}')
         obs = self.normalize(observation)
         single = np.ndim(obs['navigation']) == 1
-        tensors = {k: torch.as_tensor(np.asarray(v, dtype=np.float32)[None] if single else v,
-                                      dtype=torch.float32) for k, v in obs.items()}
-        # oneDNN's convolution costs ~3x PyTorch's own on a handful of observations (thesis
-        # CNN, one observation: 0.57 against 0.18 ms) and wins from about a dozen on.
-        onednn = torch.backends.mkldnn.enabled
-        torch.backends.mkldnn.enabled = onednn and len(tensors['navigation']) > _ONEDNN_MIN_BATCH
-        try:
-            with torch.no_grad():
-                actions = self.model.policy._predict(tensors, deterministic=deterministic)
-        finally:
-            torch.backends.mkldnn.enabled = onednn
-        actions = actions.numpy()
+        tensors = {k: torch.as_tensor(np.asarray(v, dtype=float)[None] if single else v,
+                                      dtype=torch.float64) for k, v in obs.items()}
+        policy = self.model.policy
+        with torch.no_grad():
+            # SB3's own path would cast the observation to float32 (preprocess_obs); the
+            # observation spaces are float Boxes, which it only casts.
+            latent = policy.mlp_extractor.forward_actor(policy.pi_features_extractor(tensors))
+            actions = policy._get_action_dist_from_latent(latent).get_actions(deterministic)
+        actions = actions.numpy().astype(np.float32)
         space = self.model.action_space
         actions = np.clip(actions.reshape(-1, *space.shape), space.low, space.high)
         return (actions[0] if single else actions), None

@@ -70,6 +70,7 @@ from std_srvs.srv import Trigger
 
 from quad_sim.core.actions import held_action
 from quad_sim.core.clock import DecisionClock
+from quad_sim.core.path import QPMI
 from quad_sim.core.scenarios import Scenario
 from quad_sim.core.simulator import BatchSimulator
 from quad_sim.core.simulator import EndReason
@@ -80,6 +81,8 @@ from quad_sim.ros import wire
 
 LATENCY_WINDOW = 10_000
 """Latencies kept for the realtime latency figures."""
+START_YAW_TOLERANCE = 1e-9
+"""rad: a start pose's yaw this close to the path's heading is that heading."""
 
 
 class _Bounded(OrderedDict):
@@ -197,6 +200,12 @@ class SimNode(Node):
     def scenario(self) -> Scenario:
         (_, waypoints), (_, (centers, radii)), (_, (start, yaw)) = (
             self.layout['path'], self.layout['obstacles'], self.layout['start'])
+        # A scenario starts on the path's heading; its trip through an ENU quaternion moves
+        # the start pose's yaw by an ulp or two, which after a few thousand steps is another
+        # episode. Taken as the path's own, the episode starts on the env's state to the bit.
+        heading = float(QPMI(waypoints).direction(np.zeros(1))[0][0])
+        if abs(math.remainder(yaw - heading, 2.0 * math.pi)) < START_YAW_TOLERANCE:
+            yaw = heading
         return Scenario('ros', waypoints, centers, radii, start, yaw)
 
     def start_episode(self) -> None:
