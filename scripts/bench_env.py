@@ -26,7 +26,7 @@ import numpy as np
 
 from quad_sim.core.config import SimConfig
 from quad_sim.core.dynamics import QuadParams
-from quad_sim.core.reward import RewardConfig
+from quad_sim.core.episode import EpisodeRules
 from quad_train.env import QuadPathColavEnv
 from quad_train.vec_env import make_vec_env
 
@@ -34,7 +34,7 @@ HOVER = QuadParams().hover_force / 6.0
 SEED = 0
 # Hovering off course would end episodes by r_min: lift the limits so every step is timed
 # on the placed vehicles.
-ENDLESS = SimConfig(reward=RewardConfig(min_total=None, max_steps=2**62))
+ENDLESS = SimConfig(episode=EpisodeRules(min_total=None, max_steps=2**62))
 WORLDS = {'ideal': ENDLESS, 'realistic': ENDLESS.with_profile('realistic')}
 PLACED_STEPS = 100  # 1 s: a 5 m/s wind moves a vehicle 5 of its 6 m to the sphere
 

@@ -21,7 +21,7 @@ import time
 import numpy as np
 from gymnasium.utils import seeding
 
-from quad_sim.core.actions import VelocityCommand
+from quad_sim.core.collision_prevention import CollisionPrevention
 from quad_sim.core.collision_prevention import guide_velocity
 from quad_sim.core.config import SimConfig
 from quad_sim.core.scenarios import get_scenario
@@ -35,7 +35,7 @@ def scans(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     spec = get_scenario('3d-obstacles')
     # Collision prevention on: the simulator keeps the scan's returns only then.
     config = SimConfig(action='velocity_command',
-                       velocity_command=VelocityCommand(stop_distance=STOP_DISTANCE))
+                       prevention=CollisionPrevention(stop_distance=STOP_DISTANCE))
     sim = BatchSimulator(n, config)
     sim.reset(range(n), [spec.sample(seeding.np_random(k)[0]) for k in range(n)])
     rng = np.random.default_rng(0)

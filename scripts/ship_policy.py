@@ -228,7 +228,7 @@ def front_matter(name: str, metrics: dict[str, dict]) -> str:
 
 def merged(base: dict, changes: dict) -> dict:
     """``base`` with ``changes``, nested mappings merged rather than replaced (``--set
-    velocity_command={stop_distance: 1.5}`` keeps the rest of the velocity command)."""
+    prevention={stop_distance: 1.5}`` keeps the rest of the prevention section)."""
     out = dict(base)
     for key, value in changes.items():
         out[key] = (merged(out[key], value) if isinstance(value, dict)

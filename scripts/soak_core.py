@@ -37,8 +37,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from quad_sim.core import dynamics
-from quad_sim.core.actions import VelocityCommand
 from quad_sim.core.actions import forces_to_action
+from quad_sim.core.collision_prevention import CollisionPrevention
 from quad_sim.core.config import SimConfig
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.scenarios import BUILTIN
@@ -51,7 +51,7 @@ SPACES: dict[str, SimConfig] = {
     'rate_command': SimConfig(action='rate_command'),
     'velocity_command': SimConfig(action='velocity_command'),
     'velocity_command+cp': SimConfig(action='velocity_command',
-                                     velocity_command=VelocityCommand(stop_distance=1.5)),
+                                     prevention=CollisionPrevention(stop_distance=1.5)),
 }
 """The action spaces soaked, by the name the table gives them (``+cp``: collision
 prevention)."""

@@ -1,6 +1,5 @@
 """The classical baseline flies the obstacle-free scenarios (the model is flyable)."""
 
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,14 +11,15 @@ from quad_sim.core.autopilot import Autopilot
 from quad_sim.core.autopilot import AutopilotGains
 from quad_sim.core.autopilot import mix
 from quad_sim.core.baseline import BaselineController
+from quad_sim.core.collision_prevention import CollisionPrevention
 from quad_sim.core.collision_prevention import cap_velocity
 from quad_sim.core.collision_prevention import guide_velocity
 from quad_sim.core.config import SimConfig
 from quad_sim.core.disturbances import Airframe
 from quad_sim.core.disturbances import Disturbances
 from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.episode import EpisodeRules
 from quad_sim.core.lidar import LidarConfig
-from quad_sim.core.reward import RewardConfig
 from quad_sim.core.scenarios import Scenario
 from quad_sim.core.sensing import Sensing
 from quad_sim.core.sensing import no_returns
@@ -84,7 +84,7 @@ def test_a_softer_yaw_loop_shakes_a_vehicle_with_mismatched_rotors_less():
     def peak_roll_pitch_rate(gains: AutopilotGains) -> float:
         # (A thrust spread so that the world scales each rotor: the scales are set below.)
         world = Disturbances(airframe=Airframe(thrust=(0.8, 1.2), rotor_time_constant=0.06))
-        config = SimConfig(disturbances=world, reward=RewardConfig(min_total=None),
+        config = SimConfig(disturbances=world, episode=EpisodeRules(min_total=None),
                            autopilot=gains)
         sim = BatchSimulator(1, config)
         line = np.array([[0.0, 0, 0], [500, 0, 0], [1000, 0, 0]])
@@ -292,12 +292,14 @@ def test_baseline_flies_3d_through_the_velocity_command_action():
     assert result.metrics['median_ape_m'] < 1.0
 
 
-def _straight_at_a_sphere(command: VelocityCommand, action, seconds: float):
+def _straight_at_a_sphere(command: VelocityCommand, action, seconds: float,
+                          prevention: CollisionPrevention = CollisionPrevention()):
     """One vehicle on a straight path along north, a sphere of radius 6 m on it at 60 m,
     flying a held velocity-command action; returns (simulator, end reasons per step, the
     gap to the sphere's safety radius per step)."""
     config = SimConfig(action='velocity_command', velocity_command=command,
-                       reward=RewardConfig(min_total=None, max_steps=100_000))
+                       prevention=prevention,
+                       episode=EpisodeRules(min_total=None, max_steps=100_000))
     sim = BatchSimulator(1, config)
     layout = Scenario('ahead', np.array([[0.0, 0, 0], [50, 0, 0], [100, 0, 0]]),
                       np.array([[60.0, 0, 0]]), np.array([6.0]), np.zeros(3), 0.0)
@@ -306,7 +308,7 @@ def _straight_at_a_sphere(command: VelocityCommand, action, seconds: float):
     for _ in range(round(seconds / P.step_size)):
         reasons.append(sim.step_actions(np.array([action], dtype=float)).reason[0])
         gaps.append(np.linalg.norm(sim.x[0, :3] - [60.0, 0, 0]) - 6.0
-                    - sim.config.reward.safety_radius)
+                    - sim.config.episode.safety_radius)
     return sim, reasons, np.array(gaps)
 
 
@@ -314,8 +316,8 @@ def test_collision_prevention_takes_the_vehicle_round_a_sphere_head_on():
     fast = VelocityCommand(max_speed=6.0, min_speed=4.0)  # the action cannot ask to stop
     sim, reasons, _ = _straight_at_a_sphere(fast, [1.0, 0, 0, 0], 11.0)
     assert EndReason.COLLISION in reasons  # 6 m/s into it at 9.3 s
-    sim, reasons, gaps = _straight_at_a_sphere(replace(fast, stop_distance=1.5),
-                                               [1.0, 0, 0, 0], 30.0)
+    sim, reasons, gaps = _straight_at_a_sphere(fast, [1.0, 0, 0, 0], 30.0,
+                                               CollisionPrevention(stop_distance=1.5))
     # Capped towards each return of the sphere's near side, the velocity keeps what runs
     # across them, and the vehicle slides round the sphere without touching it.
     assert EndReason.COLLISION not in reasons
@@ -324,7 +326,7 @@ def test_collision_prevention_takes_the_vehicle_round_a_sphere_head_on():
     # Turned by the guide where the cap slows it, it keeps more speed round the sphere and
     # further from it: further along the path in the same 30 s.
     guided, reasons, guided_gaps = _straight_at_a_sphere(
-        replace(fast, stop_distance=1.5, guide_angle_deg=30.0), [1.0, 0, 0, 0], 30.0)
+        fast, [1.0, 0, 0, 0], 30.0, CollisionPrevention(stop_distance=1.5, guide_angle_deg=30.0))
     assert EndReason.COLLISION not in reasons
     assert guided_gaps.min() > gaps.min()
     assert guided.x[0, 0] > sim.x[0, 0] + 5.0
@@ -410,8 +412,8 @@ def test_collision_prevention_guide_does_not_turn_for_a_cap_that_takes_little():
 
 def test_collision_prevention_rejects_bad_values():
     with pytest.raises(ValueError, match='stop_distance must be >= 0'):
-        VelocityCommand(stop_distance=-1.0)
+        CollisionPrevention(stop_distance=-1.0)
     with pytest.raises(ValueError, match='brake must be > 0'):
-        VelocityCommand(brake=0.0)
+        CollisionPrevention(brake=0.0)
     with pytest.raises(ValueError, match='guide_angle_deg must be in'):
-        VelocityCommand(guide_angle_deg=120.0)
+        CollisionPrevention(guide_angle_deg=120.0)

@@ -26,7 +26,7 @@ TINY = {
     'name': 'tiny', 'seed': 0, 'n_envs': 4,
     'stages': [{'scenarios': ['3d'], 'steps': 512}],
     'sim': {'action': 'velocity_command', 'decision_interval': 10,
-            'reward': {'max_steps': 300}},
+            'episode': {'max_steps': 300}},
     'policy': {'extractor': 'flat', 'pi': [16], 'vf': [16]},
     'ppo': {'n_steps': 64, 'batch_size': 64, 'n_epochs': 1},
     'checkpoint_every': 256,
@@ -37,7 +37,7 @@ TINY = {
 def short_default_config(tmp_path: Path) -> Path:
     """The shipped default's flight config with 250-step episodes."""
     config = yaml.safe_load((ROOT / 'policies' / 'default' / 'sim.yaml').read_text())
-    config['reward']['max_steps'] = 250
+    config['episode']['max_steps'] = 250
     file = tmp_path / 'short.yaml'
     file.write_text(yaml.safe_dump(config))
     return file

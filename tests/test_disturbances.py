@@ -21,7 +21,7 @@ from quad_sim.core.disturbances import WorldState
 from quad_sim.core.disturbances import load_profile
 from quad_sim.core.disturbances import noisy_ranges
 from quad_sim.core.dynamics import QuadParams
-from quad_sim.core.reward import RewardConfig
+from quad_sim.core.episode import EpisodeRules
 from quad_sim.core.scenarios import Scenario
 from quad_sim.core.scenarios import get_scenario
 from quad_sim.core.sensing import Sensing
@@ -49,7 +49,7 @@ def test_a_steady_wind_drifts_a_hovering_vehicle_to_the_drag_laws_terminal_veloc
     # ground velocity follows w (1 - exp(-D t)) along the wind, whatever its direction.
     wind = Disturbances(wind=Wind(mean_speed=(4.0, 4.0)), aero=Aero(rotor_drag=(0.5, 0.5, 0.0)))
     sim = hovering(3, SimConfig(disturbances=wind,
-                                reward=RewardConfig(min_total=None, max_steps=10_000)))
+                                episode=EpisodeRules(min_total=None, max_steps=10_000)))
     hover = np.full((3, 4), P.hover_force)
     direction = sim.world.mean_wind / 4.0
     for seconds in (2.0, 10.0):
@@ -140,7 +140,7 @@ def test_the_airframe_is_drawn_within_its_bounds_per_episode():
         assert scale.min() < lo + 0.05 * (hi - lo) and scale.max() > hi - 0.05 * (hi - lo)
     # A heavier vehicle at the nominal hover force sinks at (1 - m0 / m) g.
     sim = hovering(500, SimConfig(disturbances=Disturbances(airframe=frame),
-                                  reward=RewardConfig(min_total=None)))
+                                  episode=EpisodeRules(min_total=None)))
     thrust = np.full((500, 4), P.hover_force)
     sim.step(thrust * 1.0 / sim.world.thrust_scale)
     accel = dynamics.QuadState(sim.x).velocity_ned[:, 2] / P.step_size
@@ -324,10 +324,12 @@ def test_collision_prevention_from_the_scan_stops_short_of_a_wall():
     # D w / (k + D) = 0.73 m/s, into the wall).
     from quad_sim.core.actions import VelocityCommand
     from quad_sim.core.autopilot import AutopilotGains
+    from quad_sim.core.collision_prevention import CollisionPrevention
 
-    command = VelocityCommand(max_speed=6.0, min_speed=4.0, stop_distance=1.5)
+    command = VelocityCommand(max_speed=6.0, min_speed=4.0)
     config = SimConfig(action='velocity_command', velocity_command=command,
-                       reward=RewardConfig(min_total=None, max_steps=100_000),
+                       prevention=CollisionPrevention(stop_distance=1.5),
+                       episode=EpisodeRules(min_total=None, max_steps=100_000),
                        autopilot=AutopilotGains(velocity_integral=1.0))
     ys, zs = np.meshgrid(np.arange(-12.0, 13.0, 4.0), np.arange(-12.0, 13.0, 4.0))
     centers = np.stack((np.full(ys.size, 40.0), ys.ravel(), zs.ravel()), axis=-1)

@@ -10,6 +10,7 @@ import quad_train  # noqa: F401  (registers the env)
 from quad_sim.core.baseline import BaselineController
 from quad_sim.core.config import SimConfig
 from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.episode import EpisodeRules
 from quad_sim.core.scenarios import Scenario
 from quad_train.env import QuadPathColavEnv
 
@@ -136,12 +137,12 @@ def test_free_fall_ends_by_reward_below_min_and_time_limit_truncates():
         assert r_pen == r_plain and info_pen['reward_floor'] == 0.0
     assert info_pen['end_reason'] == 'reward_below_min' and info_pen['reward_floor'] == -300.0
     assert r_pen == pytest.approx(r_plain - 300.0)
-    endless = QuadPathColavEnv('3d', SimConfig(reward=RewardConfig(min_total=None)))
+    endless = QuadPathColavEnv('3d', SimConfig(episode=EpisodeRules(min_total=None)))
     endless.reset(seed=0)
     for _ in range(3000):  # ~3 s falling, well below -2000: no r_min now
         _, reward, term, trunc, info = endless.step(np.ones(4, dtype=np.float32))
         assert not (term or trunc)
-    short = QuadPathColavEnv('3d', SimConfig(reward=RewardConfig(max_steps=5)))
+    short = QuadPathColavEnv('3d', SimConfig(episode=EpisodeRules(max_steps=5)))
     short.reset(seed=0)
     for _ in range(5):
         _, _, term, trunc, info = short.step(HOVER_ACTION)

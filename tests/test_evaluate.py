@@ -6,18 +6,18 @@ import numpy as np
 import pytest
 
 from quad_sim.core.config import SimConfig
-from quad_sim.core.reward import RewardConfig
+from quad_sim.core.episode import EpisodeRules
 from quad_train.cli import main
 from quad_train.evaluate import evaluate
 from quad_train.evaluate import resolve_scenarios
 from quad_train.evaluate import results_table
 
-FAST = SimConfig(reward=RewardConfig(max_steps=400))
+FAST = SimConfig(episode=EpisodeRules(max_steps=400))
 
 
 def test_cli_writes_results_json_markdown_and_figures(tmp_path, capsys):
     config = tmp_path / 'sim.yaml'
-    config.write_text('reward: {max_steps: 300}\n')
+    config.write_text('episode: {max_steps: 300}\n')
     code = main(['evaluate', '--controller', 'baseline', '--scenario', '3d', 'vertical',
                  '--episodes', '3', '--seed', '0', '--out', str(tmp_path / 'out'),
                  '--config', str(config), '--quiet'])
@@ -109,10 +109,9 @@ def test_a_policy_flies_with_its_collision_prevention_changed_not_its_actions():
     policy = Path(__file__).resolve().parents[1] / 'policies' / 'default'
     _, own = load_controller(policy)
     command = own.velocity_command
-    for other in (replace(command, stop_distance=None),
-                  replace(command, guide_angle_deg=45.0, brake=2.0)):
-        assert load_controller(policy, replace(own, velocity_command=other))[1] \
-            .velocity_command == other
+    for other in (replace(own.prevention, stop_distance=None),
+                  replace(own.prevention, guide_angle_deg=30.0, brake=2.0)):
+        assert load_controller(policy, replace(own, prevention=other))[1].prevention == other
     with pytest.raises(ValueError, match=r'was trained with velocity_command.*'
                                          r'\(velocity_command.max_speed: 6.0 against 7.0\)'):
         load_controller(policy, replace(own, velocity_command=replace(command, max_speed=7.0)))

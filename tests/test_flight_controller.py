@@ -6,9 +6,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from quad_sim.core.actions import VelocityCommand
 from quad_sim.core.actions import action_to_forces
 from quad_sim.core.autopilot import AutopilotGains
+from quad_sim.core.collision_prevention import CollisionPrevention
 from quad_sim.core.config import SimConfig
 from quad_sim.core.disturbances import Disturbances
 from quad_sim.core.flight_controller import FlightController
@@ -108,7 +108,7 @@ def test_the_simulator_flies_through_its_flight_controller():
     # The simulator's forces are its flight controller's, handed the simulator's sensing:
     # prevention on, a sphere in the scan, decisions every 5 steps.
     config = SimConfig(action='velocity_command', decision_interval=5,
-                       velocity_command=VelocityCommand(stop_distance=3.0))
+                       prevention=CollisionPrevention(stop_distance=3.0))
     layout = get_scenario('3d-obstacles').sample(np.random.default_rng(2))
     sim = BatchSimulator(1, config)
     sim.reset([0], [layout])
@@ -122,3 +122,16 @@ def test_the_simulator_flies_through_its_flight_controller():
         sim.integrate(mine)
         sim.evaluate()
     assert np.array_equal(sim.action, own.action)
+
+
+def test_a_stage_changes_the_simulators_sections_through_one_call():
+    sim = BatchSimulator(1, SimConfig(action='velocity_command'))
+    sim.set_sections(prevention=CollisionPrevention(stop_distance=1.0),
+                     autopilot=AutopilotGains(max_accel=10.0))
+    assert sim.config.prevents_collisions
+    assert sim.controller.autopilot.prevention.stop_distance == 1.0
+    assert sim.controller.autopilot.gains.max_accel == 10.0
+    with pytest.raises(ValueError, match="'action' cannot change while a simulator runs"):
+        sim.set_sections(action='rate_command')
+    with pytest.raises(ValueError, match='prevention must be a CollisionPrevention'):
+        sim.set_sections(prevention={'stop_distance': 1.0})

@@ -46,7 +46,7 @@ def recorded(tmp_path_factory):
     (so that every reader here reads a bag of several files)."""
     tmp = tmp_path_factory.mktemp('rec')
     config = tmp / 'sim.yaml'
-    config.write_text('reward: {max_steps: 200}\n')
+    config.write_text('episode: {max_steps: 200}\n')
     procs = Processes(new_domain())
     try:
         twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario',

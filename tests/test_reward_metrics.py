@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from quad_sim.core import metrics
+from quad_sim.core.episode import EpisodeRules
 from quad_sim.core.lidar import LidarConfig
 from quad_sim.core.reward import RewardConfig
 from quad_sim.core.reward import ray_weights
@@ -68,9 +69,9 @@ def test_invalid_reward_config_is_rejected():
     with pytest.raises(ValueError, match='path_weight'):
         RewardConfig(path_weight=1.5)
     with pytest.raises(ValueError, match='end_radius'):
-        RewardConfig(end_radius=0.0)
+        EpisodeRules(end_radius=0.0)
     with pytest.raises(ValueError, match='safety_radius'):
-        RewardConfig(safety_radius=-1.0)
+        EpisodeRules(safety_radius=-1.0)
     with pytest.raises(ValueError, match='action_rate_coef'):
         RewardConfig(action_rate_coef=0.1)  # a reward for changing the action
 

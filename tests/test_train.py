@@ -3,6 +3,8 @@
 import dataclasses
 import json
 import re
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +14,11 @@ from stable_baselines3 import PPO
 from quad_policy import PolicyController
 from quad_policy.extractors import EXTRACTORS
 from quad_sim.controllers import load_controller
+from quad_sim.core.actions import VelocityCommand
+from quad_sim.core.collision_prevention import CollisionPrevention
 from quad_sim.core.config import SimConfig
+from quad_sim.core.episode import EpisodeRules
+from quad_sim.core.reward import RewardConfig
 from quad_train.config import PPOConfig
 from quad_train.config import Stage
 from quad_train.config import TrainConfig
@@ -20,6 +26,8 @@ from quad_train.run_folder import save_policy
 from quad_train.spaces import observation_space
 from quad_train.train import build_model
 from quad_train.train import train
+
+SHIPPED = Path(__file__).resolve().parents[1] / 'policies' / 'default'
 
 
 def test_thesis_preset_is_spec_section_9():
@@ -164,9 +172,10 @@ def test_stages_change_the_reward_and_a_checkpoint_flies_with_its_stages(tmp_pat
     with pytest.raises(ValueError, match=r'stages\[0\].reward: path_weight'):
         dataclasses.replace(tiny_config, stages=(Stage(('3d',), 1, reward={'path_weight': 2}),))
     config = dataclasses.replace(tiny_config, stages=(
-        Stage(('3d',), 256), Stage(('3d',), 256, reward={'crash_penalty': -7.0,
-                                                         'safety_radius': 2.5},
+        Stage(('3d',), 256), Stage(('3d',), 256, reward={'crash_penalty': -7.0},
+                                   episode={'safety_radius': 2.5},
                                    ppo={'gamma': 0.9, 'learning_rate': 1e-5})))
+    assert config.sim_at(1).episode.safety_radius == 2.5
     train(config, tmp_path, progress=False)
     assert PPO.load(tmp_path / 'checkpoints' / 'step_000000256.zip').gamma == config.ppo.gamma
     last_model = PPO.load(tmp_path / 'model.zip')
@@ -174,9 +183,10 @@ def test_stages_change_the_reward_and_a_checkpoint_flies_with_its_stages(tmp_pat
     assert last_model.lr_schedule(1.0) == pytest.approx(1e-5)
     _, first = load_controller(tmp_path / 'checkpoints' / 'step_000000256.zip')
     assert first.reward.crash_penalty == config.sim.reward.crash_penalty
-    last = load_controller(tmp_path / 'model.zip')[1].reward
-    assert last.crash_penalty == -7.0
-    assert last.safety_radius == 1.0  # a training margin; collisions are judged as the task's
+    last = load_controller(tmp_path / 'model.zip')[1]
+    assert last.reward.crash_penalty == -7.0
+    # A training margin; collisions are judged as the task's.
+    assert last.episode.safety_radius == 1.0
 
 
 def test_a_stage_changes_what_a_velocity_command_means(tmp_path, tiny_config):
@@ -207,8 +217,8 @@ def test_vec_env_flies_the_velocity_command_it_is_given():
     states = []
     for command in (VelocityCommand(), VelocityCommand(lookahead=20.0)):
         env.sim.x[:], env.sim.navigation[:] = x, nav
-        env.velocity_command = command
-        assert env.sim.config.velocity_command == command == env.velocity_command
+        env.set_attr('velocity_command', command)
+        assert env.sim.config.velocity_command == command == env.get_attr('velocity_command')[0]
         env.step_async(np.zeros((1, 4)))
         env.step_wait()
         states.append(env.sim.x.copy())
@@ -285,7 +295,7 @@ def test_stage_changes_accumulate_until_a_later_stage_changes_them_again(tiny_co
     last = fast.sim_at(len(fast.stages) - 1)
     assert last.reward.progress_coef == 5.0
     assert (last.velocity_command.lookahead, last.velocity_command.max_course_offset,
-            last.velocity_command.stop_distance) == (20.0, np.pi, 1.5)
+            last.prevention.stop_distance) == (20.0, np.pi, 1.5)
     assert fast.ppo_at(len(fast.stages) - 1).learning_rate == 5e-5
 
 
@@ -312,3 +322,36 @@ def test_a_config_written_before_the_unused_reward_terms_went_still_loads(tmp_pa
     old.write_text('reward: {speed_coef: 0.5}\n')  # a term that was on: refused, saying why
     with pytest.raises(ValueError, match='speed_coef was removed in 0.5.0'):
         SimConfig.from_yaml(old)
+
+
+def test_a_config_written_before_prevention_and_the_episode_had_sections_still_loads(
+        tmp_path):
+    # Before 0.6.0 prevention's settings sat in the action space's section and the episode's
+    # end rules in the reward's: read from there, with a warning that names where each went,
+    # in a flight config and in a stage.
+    old = tmp_path / 'sim.yaml'
+    old.write_text('action: velocity_command\n'
+                   'velocity_command: {max_speed: 6.0, stop_distance: 1.5, guide_angle_deg: 45}\n'
+                   'reward: {progress_coef: 5.0, max_steps: 300, min_total: null}\n')
+    with pytest.warns(FutureWarning) as caught:
+        config = SimConfig.from_yaml(old)
+    said = ' '.join(str(w.message) for w in caught)
+    assert 'velocity_command.stop_distance to prevention.stop_distance' in said
+    assert 'reward.max_steps to episode.max_steps' in said
+    assert config.prevention == CollisionPrevention(stop_distance=1.5, guide_angle_deg=45.0)
+    assert config.velocity_command == VelocityCommand(max_speed=6.0)
+    assert config.prevents_collisions
+    assert config.episode == EpisodeRules(max_steps=300, min_total=None)
+    assert config.reward == RewardConfig(progress_coef=5.0)
+    old.write_text('velocity_command: {stop_distance: 1.5}\nprevention: {stop_distance: 2.0}\n')
+    with pytest.raises(ValueError, match='moved to prevention.stop_distance, which says 2.0'):
+        SimConfig.from_yaml(old)
+    with pytest.warns(FutureWarning, match='velocity_command.brake to prevention.brake'):
+        stage = Stage(('3d',), 10, velocity_command={'lookahead': 20.0, 'brake': 2.0})
+    assert (stage.velocity_command, stage.prevention) == ({'lookahead': 20.0}, {'brake': 2.0})
+    # The shipped files are written in the new layout: they load without a warning.
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        TrainConfig.load('robust')
+        for name in ('sim.yaml', 'config.yaml'):
+            (SimConfig.from_yaml if name == 'sim.yaml' else TrainConfig.load)(SHIPPED / name)

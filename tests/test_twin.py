@@ -91,7 +91,7 @@ RATE_3 = 'action: rate_command\ndecision_interval: 3\n'
 def test_lockstep_twin_flies_the_same_trajectory_as_the_gym_env(
         tmp_path, procs, watcher, scenario, seed, extra, command):
     config_file = tmp_path / 'sim.yaml'
-    config_file.write_text('reward: {max_steps: 300}\n' + extra)
+    config_file.write_text('episode: {max_steps: 300}\n' + extra)
     twin_positions = lockstep_positions(procs, watcher, scenario, seed, config_file,
                                         '--command', command)
     config = SimConfig.from_yaml(config_file)
@@ -115,8 +115,9 @@ def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, pr
     # The sim node prices each decision's change of the action as the env does.
     model = tiny_policy
     policy, trained = load_controller(model)
-    sim = dataclasses.replace(trained, reward=dataclasses.replace(
-        trained.reward, max_steps=300, action_rate_coef=-0.25))
+    sim = dataclasses.replace(
+        trained, reward=dataclasses.replace(trained.reward, action_rate_coef=-0.25),
+        episode=dataclasses.replace(trained.episode, max_steps=300))
     config_file = tmp_path / 'sim.yaml'
     config_file.write_text(yaml.safe_dump(to_mapping(sim)))
     statuses = {}
@@ -146,7 +147,7 @@ def test_lockstep_twin_flies_the_envs_trajectory_in_the_realistic_world(tmp_path
                         'spheres: [{center: [20, 0.5, 0], radius: 2}]\n'
                         'start_offset_m: [1, 2]\n')
     policy, trained = load_controller(tiny_policy)
-    sim = dataclasses.replace(trained, reward=dataclasses.replace(trained.reward, max_steps=300))
+    sim = dataclasses.replace(trained, episode=dataclasses.replace(trained.episode, max_steps=300))
     config_file = tmp_path / 'sim.yaml'
     config_file.write_text(yaml.safe_dump(to_mapping(sim)))
     truth, estimate = lockstep_states(procs, watcher, str(scenario), 2, config_file,
@@ -189,8 +190,8 @@ def test_lockstep_twin_slides_along_a_sphere_as_the_env_does(tmp_path, procs, wa
                         'spheres: [{center: [25, 0, 0], radius: 3}]\n'
                         'start_offset_m: [0, 0]\n')
     config_file = tmp_path / 'sim.yaml'
-    config_file.write_text('action: velocity_command\nvelocity_command: {stop_distance: 1.5}\n'
-                           'reward: {max_steps: 800, min_total: null}\n')
+    config_file.write_text('action: velocity_command\nprevention: {stop_distance: 1.5}\n'
+                           'episode: {max_steps: 800, min_total: null}\n')
     twin_positions = lockstep_positions(procs, watcher, str(scenario), 0, config_file)
     config = SimConfig.from_yaml(config_file)
     expected = gym_positions(config, str(scenario), 0)
@@ -249,7 +250,7 @@ def test_realtime_sim_flies_the_held_action_between_decisions(tmp_path, procs, w
     # costs failsafe steps.
     config_file = tmp_path / 'sim.yaml'
     config_file.write_text('action: velocity_command\ndecision_interval: 50\n'
-                           'reward: {max_steps: 1000}\n')
+                           'episode: {max_steps: 1000}\n')
     statuses = []
     watcher.node.create_subscription(
         conv.DiagnosticStatus, topics.STATUS,
@@ -554,7 +555,7 @@ def test_policy_node_keeps_a_bounded_window_of_latencies():
 
 def test_no_node_outlives_a_killed_twin(tmp_path, procs, watcher):
     config_file = tmp_path / 'sim.yaml'  # every node's argv names it
-    config_file.write_text('reward: {max_steps: 100000, min_total: null}\n')
+    config_file.write_text('episode: {max_steps: 100000, min_total: null}\n')
     statuses = []
     watcher.node.create_subscription(conv.DiagnosticStatus, topics.STATUS, statuses.append,
                                      topics.DEEP)

@@ -8,12 +8,13 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.common.vec_env import VecNormalize
 
 from quad_sim.core.config import SimConfig
+from quad_sim.core.episode import EpisodeRules
 from quad_sim.core.reward import RewardConfig
 from quad_train.env import QuadPathColavEnv
 from quad_train.vec_env import make_vec_env
 
 # Short episodes, so auto-resets happen within the test.
-SHORT = SimConfig(reward=RewardConfig(max_steps=60, min_total=-120.0))
+SHORT = SimConfig(episode=EpisodeRules(max_steps=60, min_total=-120.0))
 
 
 def random_actions(n, steps, seed=0):
@@ -61,7 +62,7 @@ def test_batched_env_equals_dummy_vec_env_of_single_envs(scenario, interval, obs
 
 
 def test_terminal_observation_is_the_row_and_time_limit_flag_is_set():
-    env = make_vec_env(3, '3d', seed=0, config=SimConfig(reward=RewardConfig(max_steps=5)))
+    env = make_vec_env(3, '3d', seed=0, config=SimConfig(episode=EpisodeRules(max_steps=5)))
     env.reset()
     hover = np.full((3, 4), -0.204, dtype=np.float32)
     for _ in range(4):
@@ -80,7 +81,7 @@ def test_terminal_observation_is_the_row_and_time_limit_flag_is_set():
 def test_a_decision_holds_the_action_and_sums_the_reward_to_the_episode_end():
     from quad_sim.core.simulator import BatchSimulator
 
-    config = SimConfig(reward=RewardConfig(max_steps=5), decision_interval=3)
+    config = SimConfig(episode=EpisodeRules(max_steps=5), decision_interval=3)
     env = make_vec_env(2, '3d', seed=0, config=config)
     env.reset()
     reference = BatchSimulator(2, config)

@@ -14,8 +14,10 @@ stages:
   - 0.3
   - 0.2
   reward: null
+  episode: null
   ppo: null
   velocity_command: null
+  prevention: null
   autopilot: null
 - scenarios:
   - 3d
@@ -29,9 +31,11 @@ stages:
   - 0.3
   - 0.2
   reward: null
+  episode: null
   ppo:
     learning_rate: 0.0001
   velocity_command: null
+  prevention: null
   autopilot: null
 - scenarios:
   - 3d
@@ -46,8 +50,10 @@ stages:
   - 0.2
   reward:
     progress_coef: 3.0
+  episode: null
   ppo: null
   velocity_command: null
+  prevention: null
   autopilot: null
 - scenarios:
   - 3d
@@ -61,9 +67,11 @@ stages:
   - 0.3
   - 0.2
   reward: null
+  episode: null
   ppo: null
   velocity_command:
     lookahead: 20.0
+  prevention: null
   autopilot: null
 - scenarios:
   - 3d
@@ -79,8 +87,10 @@ stages:
   reward:
     progress_coef: 5.0
     action_rate_coef: -0.05
+  episode: null
   ppo: null
   velocity_command: null
+  prevention: null
   autopilot: null
 - scenarios:
   - 3d
@@ -94,9 +104,11 @@ stages:
   - 0.3
   - 0.2
   reward: null
+  episode: null
   ppo:
     learning_rate: 5.0e-05
   velocity_command: null
+  prevention: null
   autopilot: null
 - scenarios:
   - 3d
@@ -110,8 +122,10 @@ stages:
   - 0.3
   - 0.2
   reward: null
+  episode: null
   ppo: null
-  velocity_command:
+  velocity_command: {}
+  prevention:
     stop_distance: 1.5
     brake: 3.0
   autopilot: null
@@ -145,6 +159,7 @@ sim:
     action_rate_coef: 0.0
     crash_penalty: -2000.0
     floor_penalty: -500.0
+  episode:
     min_total: -2000.0
     max_steps: 10000
     end_radius: 1.0
@@ -167,6 +182,7 @@ sim:
     max_elevation_offset: 1.5707963267948966
     max_heading_offset: 1.5707963267948966
     lookahead: null
+  prevention:
     stop_distance: null
     brake: 3.0
     guide_angle_deg: 45.0

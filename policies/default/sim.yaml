@@ -27,6 +27,7 @@ reward:
   action_rate_coef: -0.05
   crash_penalty: -2000.0
   floor_penalty: -500.0
+episode:
   min_total: -2000.0
   max_steps: 10000
   end_radius: 1.0
@@ -49,6 +50,7 @@ velocity_command:
   max_elevation_offset: 1.5707963267948966
   max_heading_offset: 1.5707963267948966
   lookahead: 20.0
+prevention:
   stop_distance: 1.5
   brake: 3.0
   guide_angle_deg: 45.0

@@ -49,14 +49,10 @@ def check_flies(name: str, trained: SimConfig, config: SimConfig) -> None:
     interval, observed action, course blend, look-aheads, LIDAR grid or vehicle (whose mass
     scales a rate command's collective). Collision prevention may differ: it is the
     autopilot's, under the actions (a policy may fly with it off, or with another guide)."""
-    def meaning(c: SimConfig, field: str):
-        value = getattr(c, field)
-        return value.without_prevention() if field == 'velocity_command' else value
-
     scaling = {'velocity_command', 'rate_command'} & {trained.action}
     for field in ('action', 'decision_interval', 'observe_action', 'course_blend_speed',
                   'lookaheads', 'lidar', 'params', *sorted(scaling)):
-        ours, theirs = meaning(trained, field), meaning(config, field)
+        ours, theirs = getattr(trained, field), getattr(config, field)
         if ours != theirs:
             where = ''
             if dataclasses.is_dataclass(ours):

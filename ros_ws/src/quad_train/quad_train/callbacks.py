@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from quad_sim.core.config import SimConfig
 from quad_train.config import STAGE_PPO_FIELDS
-from quad_train.config import STAGE_SIM_FIELDS
 from quad_train.config import PPOConfig
 from quad_train.config import TrainConfig
 from quad_train.run_folder import save_policy
@@ -43,7 +43,7 @@ def callbacks(  # noqa: C901 (three small callback classes that share the run's 
                 self.stage = stage
                 self.training_env.set_attr('scenario', config.stages[stage].scenario())
                 sim = config.sim_at(stage)
-                for name in STAGE_SIM_FIELDS:
+                for name in SimConfig.STAGE_FIELDS:
                     self.training_env.set_attr(name, getattr(sim, name))
                 _apply_stage_ppo(self.model, config.ppo_at(stage))
             self.logger.record('curriculum/stage', stage)

@@ -16,15 +16,16 @@ import numpy as np
 from quad_sim.core.config import SimConfig
 from quad_sim.core.config import from_mapping
 from quad_sim.core.config import load_yaml
+from quad_sim.core.config import moved_fields
 from quad_sim.core.config import to_mapping
 from quad_sim.core.disturbances import Disturbances
-from quad_sim.core.reward import RewardConfig
+from quad_sim.core.episode import EpisodeRules
 from quad_sim.core.scenarios import ScenarioMix
 from quad_sim.core.scenarios import get_scenario
 
 PRESET_DIR = Path(__file__).with_name('presets')
-STAGE_SIM_FIELDS = ('reward', 'velocity_command', 'autopilot')
-"""The SimConfig sections a curriculum stage can change."""
+STAGE_SIM_FIELDS = SimConfig.STAGE_FIELDS
+"""The SimConfig sections a curriculum stage can change (a :class:`Stage` field each)."""
 
 
 @dataclass(frozen=True)
@@ -43,12 +44,17 @@ class Stage:
     """Mixture weights of ``scenarios`` (default uniform)."""
     reward: dict[str, Any] | None = None
     """RewardConfig fields that change from this stage on."""
+    episode: dict[str, Any] | None = None
+    """EpisodeRules fields that change from this stage on."""
     ppo: dict[str, Any] | None = None
     """PPO fields that change from this stage on: only those a running PPO can change (see
     ``STAGE_PPO_FIELDS``)."""
     velocity_command: dict[str, Any] | None = None
     """VelocityCommand fields that change from this stage on (its look-ahead, offsets, speed
-    band, collision prevention): what a ``velocity_command`` action means."""
+    band): what a ``velocity_command`` action means."""
+    prevention: dict[str, Any] | None = None
+    """CollisionPrevention fields that change from this stage on (its stop distance, brake,
+    guide angle)."""
     autopilot: dict[str, Any] | None = None
     """AutopilotGains fields that change from this stage on: the loops that fly an action, so
     that a policy can be trained on with the autopilot it is to fly with."""
@@ -62,6 +68,11 @@ class Stage:
             if getattr(self, name) is not None and not isinstance(getattr(self, name), dict):
                 raise ValueError(f'stage {self.scenarios}: {name} must be a mapping of fields, '
                                  f'got {getattr(self, name)!r}')
+        given = {n: getattr(self, n) for n in STAGE_SIM_FIELDS if getattr(self, n) is not None}
+        sections = moved_fields({n: type(getattr(SimConfig(), n)) for n in STAGE_SIM_FIELDS},
+                                given, f'stage {self.scenarios}')
+        for name in STAGE_SIM_FIELDS:  # a field given in its old section, moved
+            object.__setattr__(self, name, sections.get(name))
         unknown = sorted(set(self.ppo or ()) - set(STAGE_PPO_FIELDS), key=str)
         if unknown:
             raise ValueError(f'stage {self.scenarios}: ppo {unknown} cannot change between '
@@ -189,9 +200,9 @@ class TrainConfig:
         and flies the twin, by the same rule as any other; and in the ideal world, which
         the tools change with a profile."""
         sim = self.sim_at(self.stage_at(max(steps - 1, 0)))
-        reward = dataclasses.replace(sim.reward, safety_radius=RewardConfig.safety_radius)
+        episode = dataclasses.replace(sim.episode, safety_radius=EpisodeRules.safety_radius)
         # The world is chosen where a policy flies (evaluate --profile), not carried with it.
-        return dataclasses.replace(sim, reward=reward, disturbances=Disturbances())
+        return dataclasses.replace(sim, episode=episode, disturbances=Disturbances())
 
     def ppo_at(self, stage: int) -> PPOConfig:
         """The PPO hyper-parameters of stage ``stage``: ``ppo`` with the changes of every

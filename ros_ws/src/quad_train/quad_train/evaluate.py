@@ -144,7 +144,7 @@ def fly(
     sim = BatchSimulator(n, config)
     layouts = [spec.sample(seeding.np_random(seed + k)[0]) for k in episodes]
     sim.reset(range(n), layouts)
-    max_steps = config.reward.max_steps
+    max_steps = config.episode.max_steps
     errors = np.zeros((max_steps, n))
     running_log = np.zeros((max_steps, n), dtype=bool)
     drawn = len(range(episodes.start, min(episodes.stop, DRAWN)))  # the first rows, if any

@@ -21,10 +21,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from quad_sim.core import decisions
-from quad_sim.core.actions import VelocityCommand
-from quad_sim.core.autopilot import AutopilotGains
 from quad_sim.core.config import SimConfig
-from quad_sim.core.reward import RewardConfig
 from quad_sim.core.scenarios import ScenarioSpec
 from quad_sim.core.scenarios import get_scenario
 from quad_sim.core.simulator import BatchSimulator
@@ -38,7 +35,8 @@ class QuadVecEnv(VecEnv):
         num_envs: N.
         scenario: scenario name, YAML file or spec, shared by all vehicles (change it with
             ``set_attr('scenario', ...)``: episodes that start afterwards use it; likewise
-            ``set_attr('reward', RewardConfig(...))`` for the reward from the next step on).
+            ``set_attr('reward', RewardConfig(...))`` for the reward from the next step on,
+            and any section of ``SimConfig.STAGE_FIELDS``).
         config: simulator configuration.
         seed: if given, ``seed(seed)`` is applied before the first reset.
     """
@@ -67,33 +65,6 @@ class QuadVecEnv(VecEnv):
     @scenario.setter
     def scenario(self, value: str | ScenarioSpec) -> None:
         self.scenario_spec = get_scenario(value)
-
-    @property
-    def reward(self) -> RewardConfig:
-        return self.config.reward
-
-    @reward.setter
-    def reward(self, value: RewardConfig) -> None:
-        self.sim.set_reward(value)
-        self.config = self.sim.config
-
-    @property
-    def velocity_command(self) -> VelocityCommand:
-        return self.config.velocity_command
-
-    @velocity_command.setter
-    def velocity_command(self, value: VelocityCommand) -> None:
-        self.sim.set_velocity_command(value)
-        self.config = self.sim.config
-
-    @property
-    def autopilot(self) -> AutopilotGains:
-        return self.config.autopilot
-
-    @autopilot.setter
-    def autopilot(self, value: AutopilotGains) -> None:
-        self.sim.set_autopilot(value)
-        self.config = self.sim.config
 
     def _draw(self, rows: Iterable[int]) -> list:
         layouts = []
@@ -146,17 +117,23 @@ class QuadVecEnv(VecEnv):
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """The attribute, once per index: every vehicle shares this env's settings."""
-        value = getattr(self, attr_name)
+        value = (getattr(self.config, attr_name) if attr_name in SimConfig.STAGE_FIELDS
+                 else getattr(self, attr_name))
         return [value for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        """Set a shared attribute (e.g. ``scenario``); it applies to every vehicle."""
+        """Set a shared attribute (``scenario``, a section of ``SimConfig.STAGE_FIELDS``);
+        it applies to every vehicle."""
         if sorted(self._get_indices(indices)) != list(range(self.num_envs)):
             raise ValueError(
                 f'QuadVecEnv settings are shared by all {self.num_envs} vehicles: set '
                 f'{attr_name!r} with indices=None'
             )
-        setattr(self, attr_name, value)
+        if attr_name in SimConfig.STAGE_FIELDS:
+            self.sim.set_sections(**{attr_name: value})
+            self.config = self.sim.config
+        else:
+            setattr(self, attr_name, value)
 
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,

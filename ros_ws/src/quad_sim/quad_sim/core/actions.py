@@ -13,7 +13,8 @@ This module only decodes actions; :mod:`quad_sim.core.autopilot` flies them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from dataclasses import replace
+from typing import ClassVar
+from typing import Literal
 
 import numpy as np
 
@@ -21,6 +22,7 @@ from quad_sim.core.dynamics import QuadParams
 
 ACTIONS = ('rotor_forces', 'rate_command', 'velocity_command')
 """The action spaces, as ``SimConfig.action`` names them."""
+ActionSpace = Literal[ACTIONS]
 
 ACTION_FIELDS: dict[str, tuple[str, str, str, str]] = {
     'rotor_forces': ('rotor_1', 'rotor_2', 'rotor_3', 'rotor_4'),
@@ -129,31 +131,15 @@ class VelocityCommand:
     obstacle (at 11 m off the path, 75° off the path's direction with Δ = 3 m, 48° with
     10 m), so a policy must hold a large offset all the way round; a longer one leaves more of
     the speed along the path."""
-    stop_distance: float | None = None
-    """Collision prevention (None: off; :mod:`quad_sim.core.collision_prevention`): the
-    autopilot caps the commanded velocity's component towards each sphere at
-    ``sqrt(2 brake (gap - stop_distance))``, ``gap`` the distance to the sphere's safety
-    radius, whatever the action says (PX4's ``CP_DIST``). What flies along the surface stays,
-    so the vehicle slides along a sphere, and plans to come to rest ``stop_distance`` m short
-    of one head on (the velocity loop's lag takes up most of that); it is the only way to fly
-    below ``min_speed``."""
-    brake: float = 3.0
-    """The deceleration that cap plans for, m/s² (below the velocity loop's limit, which also
-    has to absorb its lag)."""
-    guide_angle_deg: float = 0.0
-    """How far collision prevention may turn a command it caps, deg (after PX4's
-    ``CP_GUIDE_ANG``; :func:`~quad_sim.core.collision_prevention.guide_velocity`): to the
-    direction, of those it tries, that keeps the most speed along the way it was turned, so
-    that a vehicle sent head on into a sphere goes round it rather than waiting in front of
-    it. 0: never turned; it acts only where ``stop_distance`` is set."""
+
+    MOVED_FIELDS: ClassVar[dict[str, str]] = {
+        'stop_distance': 'prevention', 'brake': 'prevention', 'guide_angle_deg': 'prevention'}
+    """Fields that moved to another section of a :class:`~quad_sim.core.config.SimConfig`
+    in 0.6.0 (collision prevention's,
+    :class:`~quad_sim.core.collision_prevention.CollisionPrevention`): a config that has
+    them here still loads, with a warning."""
 
     def __post_init__(self) -> None:
-        if self.stop_distance is not None and not self.stop_distance >= 0:
-            raise ValueError(f'stop_distance must be >= 0 (or None), got {self.stop_distance}')
-        if not self.brake > 0:
-            raise ValueError(f'brake must be > 0, got {self.brake}')
-        if not 0 <= self.guide_angle_deg <= 90:
-            raise ValueError(f'guide_angle_deg must be in [0, 90], got {self.guide_angle_deg}')
         for name in ('max_speed', 'min_speed', 'max_course_offset', 'max_elevation_offset',
                      'max_heading_offset'):
             if not getattr(self, name) >= 0:
@@ -162,12 +148,6 @@ class VelocityCommand:
             raise ValueError(f'lookahead must be > 0 (or None), got {self.lookahead}')
         if self.min_speed > self.max_speed:
             raise ValueError(f'min_speed {self.min_speed} is above max_speed {self.max_speed}')
-
-    def without_prevention(self) -> VelocityCommand:
-        """This command with collision prevention off: what its actions mean, which the
-        prevention, a layer of the autopilot under them, does not change."""
-        return replace(self, stop_distance=None, brake=VelocityCommand.brake,
-                       guide_angle_deg=VelocityCommand.guide_angle_deg)
 
     def speed(self, a: np.ndarray) -> np.ndarray:
         """The speed asked for by a[0] values in [-1, 1], m/s."""

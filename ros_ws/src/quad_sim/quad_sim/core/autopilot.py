@@ -26,6 +26,7 @@ from quad_sim.core import frames
 from quad_sim.core.actions import RateCommand
 from quad_sim.core.actions import VelocityCommand
 from quad_sim.core.actions import checked_actions
+from quad_sim.core.collision_prevention import CollisionPrevention
 from quad_sim.core.collision_prevention import guide_into
 from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.guidance import checked_blend_speed
@@ -161,11 +162,12 @@ class Autopilot:
     Args:
         params: the vehicle (the same as the simulator's).
         gains: tuning.
-        velocity_command: what ``velocity_command`` actions mean (and collision prevention).
+        velocity_command: what ``velocity_command`` actions mean.
         course_blend_speed: the observation's (:attr:`SimConfig.course_blend_speed`): the
             course its errors are measured from, which the line of sight is recovered with.
         safety_radius: collision prevention's margin from each LIDAR return, m (the
-            collision rule's, :attr:`RewardConfig.safety_radius`).
+            collision rule's, :attr:`EpisodeRules.safety_radius`).
+        prevention: collision prevention under ``velocity_command`` actions.
     """
 
     def __init__(
@@ -175,10 +177,12 @@ class Autopilot:
         velocity_command: VelocityCommand = VelocityCommand(),
         course_blend_speed: float = 0.0,
         safety_radius: float = 0.0,
+        prevention: CollisionPrevention = CollisionPrevention(),
     ) -> None:
         self.params = params
         self.gains = gains
         self.velocity_command = velocity_command
+        self.prevention = prevention
         self.course_blend_speed = checked_blend_speed(course_blend_speed, 'course_blend_speed')
         self._rate_gains = np.array([gains.rate_gain, gains.rate_gain, gains.yaw_rate_gain])
         tag = f'{gains.lookahead:g}'
@@ -192,16 +196,16 @@ class Autopilot:
                            else gains.max_vertical_accel,
                            np.tan(np.radians(gains.max_tilt_deg)),
                            gains.attitude_gain, gains.max_rate, params.mass, params.gravity,
-                           velocity_command.brake, safety_radius,
-                           np.radians(velocity_command.guide_angle_deg), gains.velocity_integral,
+                           prevention.brake, safety_radius,
+                           np.radians(prevention.guide_angle_deg), gains.velocity_integral,
                            0.5 * gains.max_accel, params.step_size)
 
     @classmethod
     def for_config(cls, config) -> Autopilot:
-        """The autopilot of a :class:`~quad_sim.core.config.SimConfig` (its gains, actions
-        and collision rule)."""
+        """The autopilot of a :class:`~quad_sim.core.config.SimConfig` (its gains, actions,
+        collision rule and prevention)."""
         return cls(config.params, config.autopilot, config.velocity_command,
-                   config.course_blend_speed, config.reward.safety_radius)
+                   config.course_blend_speed, config.episode.safety_radius, config.prevention)
 
     def fly(self, navigation: np.ndarray, speed: np.ndarray, offsets: np.ndarray,
             lookahead: float, sensing: Sensing | None = None,
@@ -218,7 +222,7 @@ class Autopilot:
         if sensing is None:
             stop, position, returns, hit = -1.0, np.zeros((n, 3)), _NONE, _NO_HIT  # < 0: off
         else:
-            stop = self.velocity_command.stop_distance
+            stop = self.prevention.stop_distance
             position = np.asarray(sensing.estimate, dtype=float)[:, 0:3]
             returns, hit = sensing.returns, sensing.hit
         if integral is None:
@@ -244,7 +248,7 @@ class Autopilot:
         c = self.velocity_command
         lookahead = self.gains.lookahead if c.lookahead is None else c.lookahead
         nav = np.asarray(sensing.navigation, dtype=float)
-        avoid = sensing if c.stop_distance is not None else None
+        avoid = sensing if self.prevention.active else None
         return self.rotor_forces(nav, *self.fly(nav, c.speed(action[:, 0]), c.offsets(action),
                                                 lookahead, avoid, integral))
 

@@ -5,12 +5,14 @@ As PX4's works from its distance sensors, this one works from the latest scan's 
 (:class:`~quad_sim.core.sensing.Sensing`), held between scans: the commanded velocity's
 component towards each return is capped at ``sqrt(2 brake (gap - stop_distance))``, ``gap``
 the distance to the return less the safety radius. What flies across the returns stays, so
-the vehicle slides along a surface and stops short of one head on. It is on where
-``velocity_command.stop_distance`` is set (:class:`~quad_sim.core.actions.VelocityCommand`).
+the vehicle slides along a surface and stops short of one head on. Its settings are their own
+config section, :class:`CollisionPrevention` (``prevention``), as PX4's ``CP_*`` parameters
+are apart from its velocity loop's ``MPC_*``; it is on where ``prevention.stop_distance`` is
+set, for ``velocity_command`` actions.
 
 Head on, nothing flies across, and the vehicle waits in front of the obstacle for as long as
 it is asked to fly into it. As PX4's ``CP_GUIDE_ANG`` lets its prevention do, the autopilot
-may then turn the commanded direction by up to ``velocity_command.guide_angle_deg``
+may then turn the commanded direction by up to ``prevention.guide_angle_deg``
 (:func:`guide_velocity`): to the direction, of those it tries on two cones round the command,
 whose capped velocity keeps the most speed along the way it was turned, ``|v| cos(turn)``.
 """
@@ -18,9 +20,44 @@ whose capped velocity keeps the most speed along the way it was turned, ``|v| co
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numba
 import numpy as np
+
+
+@dataclass(frozen=True)
+class CollisionPrevention:
+    """Collision prevention's settings (docs/model.md §12.3): where the autopilot caps and
+    turns a commanded velocity from the LIDAR's returns, whatever the action says."""
+
+    stop_distance: float | None = None
+    """None: off. Else the commanded velocity's component towards each return is capped at
+    ``sqrt(2 brake (gap - stop_distance))``, ``gap`` the distance to the return less the
+    safety radius (PX4's ``CP_DIST``). What flies along the surface stays, so the vehicle
+    slides along a sphere, and plans to come to rest ``stop_distance`` m short of one head on
+    (the velocity loop's lag takes up most of that); it is the only way to fly below a
+    velocity command's ``min_speed``."""
+    brake: float = 3.0
+    """The deceleration that cap plans for, m/s² (below the velocity loop's limit, which also
+    has to absorb its lag)."""
+    guide_angle_deg: float = 0.0
+    """How far it may turn a command it caps, deg (after PX4's ``CP_GUIDE_ANG``;
+    :func:`guide_velocity`): to the direction, of those it tries, that keeps the most speed
+    along the way it was turned, so that a vehicle sent head on into a sphere goes round it
+    rather than waiting in front of it. 0: never turned."""
+
+    def __post_init__(self) -> None:
+        if self.stop_distance is not None and not self.stop_distance >= 0:
+            raise ValueError(f'stop_distance must be >= 0 (or None), got {self.stop_distance}')
+        if not self.brake > 0:
+            raise ValueError(f'brake must be > 0, got {self.brake}')
+        if not 0 <= self.guide_angle_deg <= 90:
+            raise ValueError(f'guide_angle_deg must be in [0, 90], got {self.guide_angle_deg}')
+
+    @property
+    def active(self) -> bool:
+        return self.stop_distance is not None
 
 
 @numba.njit(cache=True)

@@ -2,7 +2,8 @@
 
 :func:`from_mapping` builds any of the core's config dataclasses from a mapping, converting
 lists to tuples or arrays and nested mappings to nested dataclasses, and rejects unknown keys
-by name. :class:`SimConfig` bundles what the simulator needs; its defaults are the thesis's.
+by name; a field a release moved to another section is read from its old place, with a
+warning. :class:`SimConfig` bundles what the simulator needs; its defaults are the thesis's.
 """
 
 from __future__ import annotations
@@ -11,21 +12,25 @@ import dataclasses
 import math
 import types
 import typing
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
-from typing import Literal
 
 import numpy as np
 import yaml
 
 from quad_sim.core.actions import ACTIONS
+from quad_sim.core.actions import ActionSpace
 from quad_sim.core.actions import RateCommand
 from quad_sim.core.actions import VelocityCommand
 from quad_sim.core.autopilot import AutopilotGains
+from quad_sim.core.collision_prevention import CollisionPrevention
 from quad_sim.core.disturbances import Disturbances
+from quad_sim.core.dynamics import MODELS
 from quad_sim.core.dynamics import Model
 from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.episode import EpisodeRules
 from quad_sim.core.guidance import LOOKAHEADS_M
 from quad_sim.core.guidance import checked_blend_speed
 from quad_sim.core.lidar import LidarConfig
@@ -112,6 +117,7 @@ def from_mapping(cls: type, data: Mapping[str, Any], where: str = 'config') -> A
     """Build dataclass ``cls`` from ``data``; ``where`` prefixes every error message."""
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    data = moved_fields(hints, data, where)
     # Fields a release removed: files written before it still load where they hold the
     # neutral value (to_mapping wrote every field), and say so where they do not.
     removed = getattr(cls, 'REMOVED_FIELDS', {})
@@ -129,6 +135,36 @@ def from_mapping(cls: type, data: Mapping[str, Any], where: str = 'config') -> A
     except (TypeError, ValueError, ArithmeticError) as err:
         # (ArithmeticError: a validation's arithmetic on an absurd value, such as a size)
         raise ValueError(f'{where}: {err}') from None
+
+
+def moved_fields(hints: Mapping[str, Any], data: Mapping[str, Any],
+                 where: str) -> Mapping[str, Any]:
+    """``data`` (of the sections typed ``hints``) with each field that a release moved out of
+    its section (the section type's ``MOVED_FIELDS``: field name to new section) moved to its
+    new place, with a :class:`FutureWarning` for each section it left; a field given in both
+    places, differently, is an error."""
+    out: dict[str, Any] | None = None
+    for name, hint in hints.items():
+        moved = getattr(hint, 'MOVED_FIELDS', {})
+        section = data.get(name)
+        keys = [k for k in section if k in moved] if isinstance(section, Mapping) else []
+        if not keys:
+            continue
+        if out is None:
+            out = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
+        for key in keys:
+            target = out.setdefault(moved[key], {})
+            if not isinstance(target, dict):
+                raise ValueError(f'{where}: {moved[key]}: expected a mapping, got {target!r}')
+            value = out[name].pop(key)
+            if key in target and target[key] != value:
+                raise ValueError(f'{where}: {name}.{key} ({value!r}) moved to '
+                                 f'{moved[key]}.{key}, which says {target[key]!r}: give one')
+            target[key] = value
+        places = ', '.join(f'{name}.{k} to {moved[k]}.{k}' for k in keys)
+        warnings.warn(f'{where}: read from their old place: {places} moved in 0.6.0 (write '
+                      'them in their new one)', FutureWarning, stacklevel=3)
+    return data if out is None else out
 
 
 def to_mapping(obj: Any) -> dict[str, Any]:
@@ -159,10 +195,13 @@ class SimConfig:
     lidar: LidarConfig = LidarConfig()
     """Rangefinder grid."""
     reward: RewardConfig = RewardConfig()
-    """Reward weights and episode limits."""
+    """Reward weights."""
+    episode: EpisodeRules = EpisodeRules()
+    """When an episode ends: collision, the path's end, the reward floor, the time
+    limit."""
     lookaheads: tuple[float, ...] = LOOKAHEADS_M
     """Look-ahead distances Δ of the observation, m."""
-    action: Literal['rotor_forces', 'rate_command', 'velocity_command'] = 'rotor_forces'
+    action: ActionSpace = 'rotor_forces'
     """What actions mean: the thesis's four rotor forces, collective thrust and body rates
     through the autopilot's rate loop (:class:`RateCommand`), or a velocity relative to the
     path's line of sight through all of the autopilot's loops (:class:`VelocityCommand`)."""
@@ -170,6 +209,9 @@ class SimConfig:
     """Scaling of ``rate_command`` actions."""
     velocity_command: VelocityCommand = VelocityCommand()
     """Scaling of ``velocity_command`` actions."""
+    prevention: CollisionPrevention = CollisionPrevention()
+    """Collision prevention under ``velocity_command`` actions (default off), from the
+    LIDAR's returns."""
     autopilot: AutopilotGains = AutopilotGains()
     """Tuning of the autopilot's loops (and the baseline's cruise speed)."""
     disturbances: Disturbances = Disturbances()
@@ -196,8 +238,8 @@ class SimConfig:
                              f'{self.decision_interval!r}')
         if self.action not in ACTIONS:
             raise ValueError(f'action must be one of {ACTIONS}, got {self.action!r}')
-        if self.model not in ('rigid_body', 'thesis'):
-            raise ValueError(f"model must be 'rigid_body' or 'thesis', got {self.model!r}")
+        if self.model not in MODELS:
+            raise ValueError(f'model must be one of {MODELS}, got {self.model!r}')
         checked_blend_speed(self.course_blend_speed, 'course_blend_speed')
         if self.reward.lookahead not in self.lookaheads:
             raise ValueError(
@@ -205,12 +247,15 @@ class SimConfig:
                 f'{self.lookaheads}'
             )
 
+    STAGE_FIELDS = ('reward', 'episode', 'velocity_command', 'prevention', 'autopilot')
+    """The sections a curriculum stage can change while a simulator runs
+    (:meth:`~quad_sim.core.simulator.BatchSimulator.set_sections`)."""
+
     @property
     def prevents_collisions(self) -> bool:
         """Whether its actions fly through collision prevention, from the LIDAR's returns
-        (:attr:`VelocityCommand.stop_distance`)."""
-        return (self.action == 'velocity_command'
-                and self.velocity_command.stop_distance is not None)
+        (:attr:`CollisionPrevention.stop_distance`)."""
+        return self.action == 'velocity_command' and self.prevention.active
 
     def with_profile(self, profile: str | Path | Disturbances) -> SimConfig:
         """This config in another world: a profile's name or file, or its disturbances."""

@@ -32,8 +32,9 @@ import numpy as np
 
 from quad_sim.core import frames
 
-Model = Literal['rigid_body', 'thesis']
-MODELS: tuple[str, ...] = ('rigid_body', 'thesis')
+MODELS = ('rigid_body', 'thesis')
+"""The dynamics models, as ``SimConfig.model`` names them."""
+Model = Literal[MODELS]  # (a tuple subscript is its items: Literal['rigid_body', 'thesis'])
 
 # Layout of the packed state x (N, 13) that the integrator works on.
 POSITION = slice(0, 3)

@@ -1,4 +1,5 @@
-"""Reward and episode limits (thesis §3.5, Table 3.3; docs/model.md §7).
+"""Reward (thesis §3.5, Table 3.3; docs/model.md §7); the episode's end rules are
+:mod:`quad_sim.core.episode`'s.
 
 Per step ``r = λ r_pf + r_s + (1 - λ) r_ca + r_prog + r_crash`` with
 
@@ -30,7 +31,7 @@ from quad_sim.core.lidar import LidarConfig
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """Reward weights and episode limits; the defaults are the thesis code's."""
+    """Reward weights; the defaults are the thesis code's."""
 
     path_weight: float = 0.6
     """λ: weight of path following against collision avoidance."""
@@ -52,33 +53,29 @@ class RewardConfig:
     crash_penalty: float = 0.0
     """Reward added once on the step of a collision (0 = thesis)."""
     floor_penalty: float = 0.0
-    """Reward added once on the step the summed reward falls below ``min_total`` (0 =
+    """Reward added once on the step the summed reward falls below ``episode.min_total`` (0 =
     thesis)."""
-    min_total: float | None = -2000.0
-    """r_min: the episode ends when the summed reward falls below it (None: never)."""
-    max_steps: int = 10000
-    """t_max: time limit, steps."""
-    end_radius: float = 1.0
-    """The path end counts as reached within this distance, m."""
-    safety_radius: float = 1.0
-    """A collision is a distance to a sphere's centre <= its radius + this, m."""
 
     REMOVED_FIELDS: ClassVar[dict[str, float]] = {
         'path_easing': 0.0, 'speed_coef': 0.0, 'speed_limit': 10.0, 'force_rate_coef': 0.0}
     """Terms no preset used, removed in 0.5.0, with the values that left them off."""
+    MOVED_FIELDS: ClassVar[dict[str, str]] = {
+        'min_total': 'episode', 'max_steps': 'episode', 'end_radius': 'episode',
+        'safety_radius': 'episode'}
+    """The episode's end rules, a section of their own from 0.6.0
+    (:class:`~quad_sim.core.episode.EpisodeRules`): a config that has them here still
+    loads, with a warning."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.path_weight <= 1.0:
             raise ValueError(f'path_weight must be in [0, 1], got {self.path_weight}')
-        for name in ('lookahead', 'closeness_scale', 'closeness_eps', 'end_radius'):
+        for name in ('lookahead', 'closeness_scale', 'closeness_eps'):
             if not getattr(self, name) > 0:
                 raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
         if not self.action_rate_coef <= 0:
             raise ValueError(f'action_rate_coef must be <= 0, got {self.action_rate_coef}')
-        if self.max_steps < 1 or self.safety_radius < 0 or self.rate_threshold < 0:
-            raise ValueError(
-                'max_steps must be >= 1 and safety_radius, rate_threshold >= 0, got '
-                f'{self.max_steps}, {self.safety_radius}, {self.rate_threshold}')
+        if not self.rate_threshold >= 0:
+            raise ValueError(f'rate_threshold must be >= 0, got {self.rate_threshold}')
 
 
 def ray_weights(lidar: LidarConfig) -> np.ndarray:

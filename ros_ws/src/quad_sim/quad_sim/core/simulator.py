@@ -28,13 +28,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from dataclasses import replace
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 
 from quad_sim.core import dynamics
 from quad_sim.core import lidar
-from quad_sim.core.actions import VelocityCommand
-from quad_sim.core.autopilot import AutopilotGains
 from quad_sim.core.config import SimConfig
 from quad_sim.core.disturbances import WorldState
 from quad_sim.core.disturbances import noisy_ranges
@@ -46,7 +45,6 @@ from quad_sim.core.observation import navigation_fields
 from quad_sim.core.observation import observation_dict
 from quad_sim.core.observation import observe_navigation
 from quad_sim.core.path import QPMI
-from quad_sim.core.reward import RewardConfig
 from quad_sim.core.reward import ray_weights
 from quad_sim.core.reward import reward_terms
 from quad_sim.core.scenarios import Scenario
@@ -147,23 +145,26 @@ class BatchSimulator:
         (observed with ``config.observe_action``)."""
         return self.controller.action
 
-    def set_reward(self, reward: RewardConfig) -> None:
-        """Reward and episode limits for every step from now on (a curriculum stage's)."""
-        self._reward_index = self.config.lookaheads.index(reward.lookahead)
-        self._configure(replace(self.config, reward=reward))
+    def set_sections(self, **sections: Any) -> None:
+        """Config sections for every step from the next on, a curriculum stage's: any of
+        :attr:`SimConfig.STAGE_FIELDS` (the reward and episode limits, what velocity
+        commands mean, collision prevention, the autopilot's tuning), each a whole section.
 
-    def set_velocity_command(self, command: VelocityCommand) -> None:
-        """What ``velocity_command`` actions mean from the next step on (a curriculum
-        stage's)."""
-        self._configure(replace(self.config, velocity_command=command))
-
-    def set_autopilot(self, gains: AutopilotGains) -> None:
-        """The autopilot's tuning from the next step on (a curriculum stage's)."""
-        self._configure(replace(self.config, autopilot=gains))
-
-    def _configure(self, config: SimConfig) -> None:
-        self.config = config
+        Raises:
+            ValueError: a section a running simulator cannot change, or one of the wrong
+                type.
+        """
+        for name, value in sections.items():
+            if name not in SimConfig.STAGE_FIELDS:
+                raise ValueError(f'{name!r} cannot change while a simulator runs; these can: '
+                                 f'{list(SimConfig.STAGE_FIELDS)}')
+            kind = type(getattr(self.config, name))
+            if not isinstance(value, kind):
+                raise ValueError(f'{name} must be a {kind.__name__}, got {value!r}')
+        config = replace(self.config, **sections)
+        self._reward_index = config.lookaheads.index(config.reward.lookahead)
         self.controller.configure(config)
+        self.config = config
 
     def reset(self, rows: Sequence[int], scenarios: Sequence[Scenario]) -> None:
         """Start new episodes on ``rows`` from the given layouts (at rest, level, on heading)."""
@@ -251,7 +252,7 @@ class BatchSimulator:
             if estimating:
                 _assign(self._estimated_tracking, rows, seen)
         gap_sq = np.sum((centers - pos[:, None, :]) ** 2, axis=-1)
-        limit = radii + cfg.reward.safety_radius
+        limit = radii + cfg.episode.safety_radius
         self.collided[rows] = np.any((gap_sq <= limit * limit) & (radii > 0), axis=1)
 
     @property
@@ -372,10 +373,10 @@ class BatchSimulator:
         reward = terms.pop('total')
         self.total_reward += reward
         to_end = self.x[:, dynamics.POSITION] - self.path_end
-        at_end = np.sum(to_end * to_end, axis=1) <= cfg.reward.end_radius**2
+        at_end = np.sum(to_end * to_end, axis=1) <= cfg.episode.end_radius**2
         past_end = (tr.s >= self.paths.length - 1e-9) & (tr.along_track > 0.0)
         reached = at_end | past_end
-        floor = cfg.reward.min_total
+        floor = cfg.episode.min_total
         below = self.total_reward < (floor if floor is not None else -np.inf)
         # The floor penalty goes to episodes that end by r_min alone (first match wins).
         terms['floor'] = np.where(below & ~self.collided & ~reached, cfg.reward.floor_penalty,
@@ -384,7 +385,7 @@ class BatchSimulator:
             reward += terms['floor']
             self.total_reward += terms['floor']
         terminated = self.collided | reached | below
-        truncated = ~terminated & (self.steps >= cfg.reward.max_steps)
+        truncated = ~terminated & (self.steps >= cfg.episode.max_steps)
         # In order of precedence (np.select costs several times more on one vehicle).
         reason = np.where(truncated, EndReason.TIME_LIMIT, EndReason.NONE).astype(np.int8)
         reason[below] = EndReason.REWARD_BELOW_MIN

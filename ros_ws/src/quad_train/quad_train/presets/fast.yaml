@@ -47,7 +47,7 @@ stages:
      velocity_command: {max_course_offset: 3.141592653589793}}
   - {scenarios: *mix, weights: *weights, steps: 500000, ppo: {learning_rate: 0.00005}}
   - {scenarios: *mix, weights: *weights, steps: 1000000,
-     velocity_command: {stop_distance: 1.5, brake: 3.0}}
+     prevention: {stop_distance: 1.5, brake: 3.0}}
 sim:
   action: velocity_command
   velocity_command: {min_speed: 4.0, max_speed: 6.0}

@@ -34,7 +34,7 @@ stages:
      reward: {progress_coef: 5.0, action_rate_coef: -0.05}}
   - {scenarios: *mix, weights: *weights, steps: 500000, ppo: {learning_rate: 0.00005}}
   - {scenarios: *mix, weights: *weights, steps: 2000000,
-     velocity_command: {stop_distance: 1.5, brake: 3.0}}
+     prevention: {stop_distance: 1.5, brake: 3.0}}
 sim:
   action: velocity_command
   velocity_command: {min_speed: 4.0, max_speed: 6.0}
