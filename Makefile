@@ -1,5 +1,6 @@
 # make demo: set up .venv if needed, then run the main job with the shipped defaults.
 # make test: set up .venv if needed, then run the test suite.
+# make check: the fast tier while editing (every test not marked expensive, under 2 minutes).
 VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
@@ -8,7 +9,7 @@ SOURCES := $(shell find ros_ws/src -path '*/build' -prune -o \( -name '*.py' -o 
 # DDS discovery stays on this machine for everything make starts.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: demo evaluate test bench lint clean clean-cache
+.PHONY: demo evaluate test check bench lint clean clean-cache
 
 $(VENV)/.deps: requirements.txt
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -42,6 +43,9 @@ evaluate: $(VENV)/.installed
 
 test: $(VENV)/.installed
 	$(PY) -m pytest
+
+check: $(VENV)/.installed
+	$(PY) -m pytest -m "not expensive"
 
 bench: $(VENV)/.installed
 	$(PY) scripts/bench_env.py

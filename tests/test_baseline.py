@@ -312,6 +312,7 @@ def _straight_at_a_sphere(command: VelocityCommand, action, seconds: float,
     return sim, reasons, np.array(gaps)
 
 
+@pytest.mark.expensive
 def test_collision_prevention_takes_the_vehicle_round_a_sphere_head_on():
     fast = VelocityCommand(max_speed=6.0, min_speed=4.0)  # the action cannot ask to stop
     sim, reasons, _ = _straight_at_a_sphere(fast, [1.0, 0, 0, 0], 11.0)

@@ -58,6 +58,7 @@ def test_shards_cut_at_block_edges():
     assert sum(map(len, shards(1000, 7))) == 1000
 
 
+@pytest.mark.expensive
 def test_sharded_evaluation_on_a_local_ray_equals_the_local_one(tmp_path):
     config = short_default_config(tmp_path)
     assert main(evaluate_args(config, tmp_path / 'here')) == 0
@@ -98,6 +99,7 @@ def test_an_unreachable_address_is_a_clear_error_at_once(tmp_path, capsys):
     assert '--workers sizes the local Ray of --ray' in capsys.readouterr().err
 
 
+@pytest.mark.expensive
 def test_a_local_ray_listens_on_the_loopback_only(monkeypatch):
     from quad_train.cluster import connected
 
@@ -164,6 +166,7 @@ def test_a_random_search_draws_each_field_from_its_distribution(tmp_path):
         assert config.total_steps in (256, 512)
 
 
+@pytest.mark.expensive
 def test_asha_stops_the_trials_that_trail(tmp_path):
     longer = {**TINY, 'stages': [{'scenarios': ['3d'], 'steps': 1024}]}
     (tmp_path / 'tiny.yaml').write_text(yaml.safe_dump(longer))
@@ -192,6 +195,7 @@ $quad sweep {out}/sweep.yaml --out {out}/sweep --address $RAY_ADDRESS --quiet
 """
 
 
+@pytest.mark.expensive
 def test_a_two_node_cluster_on_the_loopback_shards_and_sweeps(tmp_path):
     why = loopback_cluster.usable()
     if why is not None:
@@ -235,6 +239,7 @@ def test_a_two_node_cluster_on_the_loopback_shards_and_sweeps(tmp_path):
     assert (sweep / 'sweep.png').stat().st_size > 10_000
 
 
+@pytest.mark.expensive
 def test_an_interrupted_sweep_goes_on_from_each_trials_last_checkpoint(tmp_path):
     longer = {**TINY, 'stages': [{'scenarios': ['3d'], 'steps': 2048}]}
     (tmp_path / 'tiny.yaml').write_text(yaml.safe_dump(longer))

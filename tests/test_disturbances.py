@@ -182,6 +182,7 @@ def test_lidar_noise_at_the_ends_of_its_probabilities(config, expect):
         assert np.all(seen == 10.0)
 
 
+@pytest.mark.expensive
 def test_the_estimates_errors_have_their_sigmas_and_the_bias_drifts():
     est = Estimate(position=0.05, velocity=0.1, attitude=1.0, rate=0.02, position_bias=0.1,
                    bias_time=60.0)

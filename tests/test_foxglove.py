@@ -37,6 +37,7 @@ def _same_rotation(a: np.ndarray, b: np.ndarray) -> bool:
     return abs(abs(float(np.dot(a, b))) - 1.0) < 1e-9
 
 
+@pytest.mark.expensive
 def test_a_client_sees_the_lockstep_twin_in_foxglove_schemas(procs, watcher):
     port = free_port()
     raw, layout = [], {}

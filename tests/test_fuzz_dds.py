@@ -6,6 +6,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 from rclpy.serialization import deserialize_message
 from rclpy.serialization import serialize_message
 
@@ -43,6 +44,7 @@ def hostile(rng: np.random.Generator, topic: str) -> bytes:
                                                   dtype=np.uint8))
 
 
+@pytest.mark.expensive
 def test_every_node_survives_hostile_traffic_and_answers_the_good(procs, watcher):
     statuses, actions = [], []
     watcher.node.create_subscription(conv.DiagnosticStatus, topics.STATUS,

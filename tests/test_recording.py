@@ -60,6 +60,7 @@ def recorded(tmp_path_factory):
     return tmp / 'bag'
 
 
+@pytest.mark.expensive
 def test_bag_has_rosbag2_metadata_v9(recorded):
     info = yaml.safe_load((recorded / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
@@ -352,6 +353,7 @@ def test_a_bag_splits_by_size_as_chunks_reach_the_disk(tmp_path):
     assert len(bag.read(folder).records) == 2000
 
 
+@pytest.mark.expensive
 def test_a_recorder_killed_anywhere_leaves_a_bag_that_reindex_opens_to_every_reader(
         tmp_path):
     rng = np.random.default_rng(0)
@@ -408,6 +410,7 @@ def test_a_recorder_killed_anywhere_leaves_a_bag_that_reindex_opens_to_every_rea
         watcher.close()
 
 
+@pytest.mark.expensive
 def test_report_and_replay_read_a_twin_recording_cut_off_mid_episode(tmp_path):
     from quad_sim.ros.report import main as report
 

@@ -34,6 +34,7 @@ def test_a_level_changes_one_figure_of_the_base_world():
         level_world(base, 'rain', 1.0)
 
 
+@pytest.mark.expensive
 def test_the_robustness_command_writes_its_table_and_figure(tmp_path, capsys):
     out = tmp_path / 'rob'
     assert main(['robustness', '--controller', 'baseline', '--scenario', '3d', 'vertical',

@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+import pytest
+
 from quad_sim.controllers import load_controller
 from quad_train.evaluate import run_episodes
 
@@ -14,6 +16,7 @@ def test_shipped_policy_is_small_and_complete():
     assert (DEFAULT / 'model.zip').stat().st_size < 5 * 2**20
 
 
+@pytest.mark.expensive
 def test_shipped_policy_flies_an_episode_of_3d(monkeypatch):
     monkeypatch.chdir(DEFAULT.parents[1])  # 'default' is looked up in ./policies
     controller, config = load_controller('default')

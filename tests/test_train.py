@@ -87,6 +87,7 @@ def test_extractors_take_the_held_action_right_after_the_navigation_vector(name)
     assert torch.equal(features[:, :21], torch.cat((obs['navigation'], obs['action']), dim=1))
 
 
+@pytest.mark.expensive
 def test_tiny_run_saves_resumes_and_loads(tmp_path, tiny_config):
     config = tiny_config
     final = train(config, tmp_path / 'run', progress=False)

@@ -88,6 +88,7 @@ RATE_3 = 'action: rate_command\ndecision_interval: 3\n'
 @pytest.mark.parametrize('scenario, seed, extra, command', [
     ('3d', 3, '', 'action'), ('3d-obstacles', 1, '', 'action'),
     ('3d', 3, RATE_3, 'action'), ('3d', 3, RATE_3, 'rotor_forces')])
+@pytest.mark.expensive
 def test_lockstep_twin_flies_the_same_trajectory_as_the_gym_env(
         tmp_path, procs, watcher, scenario, seed, extra, command):
     config_file = tmp_path / 'sim.yaml'
@@ -102,6 +103,7 @@ def test_lockstep_twin_flies_the_same_trajectory_as_the_gym_env(
     assert np.max(np.abs(twin_positions - expected)) < 1e-6
 
 
+@pytest.mark.expensive
 def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, procs, watcher,
                                                                    tiny_policy):
     # An untrained policy's actions depend on every input: a node that showed it another
@@ -137,6 +139,7 @@ def test_lockstep_twin_flies_a_policy_that_observes_its_held_action(tmp_path, pr
                                rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.expensive
 def test_lockstep_twin_flies_the_envs_trajectory_in_the_realistic_world(tmp_path, procs,
                                                                          watcher, tiny_policy):
     # Every disturbance on: wind and drag, the airframe, rotor lag, latency in the sim node;
@@ -181,6 +184,7 @@ def test_lockstep_twin_flies_the_shipped_policys_whole_episode_as_evaluate_does(
     assert np.max(np.abs(truth[:, :3] - expected)) < 1e-6
 
 
+@pytest.mark.expensive
 def test_lockstep_twin_slides_along_a_sphere_as_the_env_does(tmp_path, procs, watcher):
     # The baseline flies velocity commands along the path, into a sphere on it; collision
     # prevention from the LIDAR's returns, in the flight controller of the sim node,
@@ -206,6 +210,7 @@ def test_lockstep_twin_slides_along_a_sphere_as_the_env_does(tmp_path, procs, wa
     assert np.max(np.abs(forces - expected)) < 1e-6
 
 
+@pytest.mark.expensive
 def test_realtime_sim_keeps_stepping_and_survives_bad_commands(procs, watcher):
     stamps = []
     watcher.node.create_subscription(
@@ -242,6 +247,7 @@ def test_realtime_sim_keeps_stepping_and_survives_bad_commands(procs, watcher):
     assert 'rejected action' in log and 'another action space' in log
 
 
+@pytest.mark.expensive
 def test_realtime_sim_flies_the_held_action_between_decisions(tmp_path, procs, watcher):
     # The policy node sends an action every 50 steps (0.5 s); between them the sim flies it
     # through the velocity loops. Were an action stale after the command timeout alone
@@ -280,6 +286,7 @@ def test_realtime_sim_flies_the_held_action_between_decisions(tmp_path, procs, w
     assert 0.0 < median <= p99 < 1000.0
 
 
+@pytest.mark.expensive
 def test_bad_parameter_is_a_clear_error_at_start(procs):
     sim = procs.node('sim_node', 'mode:=warp')
     assert sim.wait(60) == 2
@@ -305,6 +312,7 @@ def test_bad_parameter_is_a_clear_error_at_start(procs):
     assert 'busy_poll must be >= 0, got -0.001' in sim.stdout.read()
 
 
+@pytest.mark.expensive
 def test_policy_node_rejects_malformed_messages_and_keeps_answering(procs, watcher,
                                                                     tiny_policy):
     import numpy as np
@@ -466,6 +474,7 @@ def test_missing_policy_stops_the_twin_before_any_node_starts(procs):
     assert 'exited with code' not in out  # none was started
 
 
+@pytest.mark.expensive
 def test_a_node_that_dies_stops_the_twin_naming_the_node(procs, tmp_path):
     twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', '3d',
                         '--config', str(tmp_path / 'missing.yaml'), '--timeout', '100'])
@@ -553,6 +562,7 @@ def test_policy_node_keeps_a_bounded_window_of_latencies():
         node.destroy_node()
 
 
+@pytest.mark.expensive
 def test_no_node_outlives_a_killed_twin(tmp_path, procs, watcher):
     config_file = tmp_path / 'sim.yaml'  # every node's argv names it
     config_file.write_text('episode: {max_steps: 100000, min_total: null}\n')
