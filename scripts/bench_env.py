@@ -25,8 +25,8 @@ import tracemalloc
 import numpy as np
 
 from quad_sim.core.config import SimConfig
-from quad_sim.core.dynamics import QuadParams
-from quad_sim.core.episode import EpisodeRules
+from quad_sim.core.world.dynamics import QuadParams
+from quad_sim.core.world.episode import EpisodeRules
 from quad_train.env import QuadPathColavEnv
 from quad_train.vec_env import make_vec_env
 

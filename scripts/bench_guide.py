@@ -21,11 +21,11 @@ import time
 import numpy as np
 from gymnasium.utils import seeding
 
-from quad_sim.core.collision_prevention import CollisionPrevention
-from quad_sim.core.collision_prevention import guide_velocity
 from quad_sim.core.config import SimConfig
-from quad_sim.core.scenarios import get_scenario
 from quad_sim.core.simulator import BatchSimulator
+from quad_sim.core.vehicle.collision_prevention import CollisionPrevention
+from quad_sim.core.vehicle.collision_prevention import guide_velocity
+from quad_sim.core.world.scenarios import get_scenario
 
 SAFETY_RADIUS, STOP_DISTANCE, BRAKE, GUIDE = 1.0, 1.5, 3.0, math.radians(30.0)
 

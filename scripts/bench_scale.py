@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 from quad_sim.controllers import load_controller
-from quad_sim.core.scenarios import get_scenario
+from quad_sim.core.world.scenarios import get_scenario
 from quad_train.cluster import connected
 from quad_train.cluster import ray_runner
 from quad_train.cluster import shards

@@ -182,7 +182,7 @@ def inference() -> dict[str, np.ndarray]:
     from pathlib import Path
 
     from quad_policy import PolicyController
-    from quad_sim.core.baseline import BaselineController
+    from quad_sim.core.vehicle.baseline import BaselineController
     from quad_train.config import TrainConfig
     from quad_train.run_folder import save_policy
     from quad_train.train import build_model
@@ -214,7 +214,7 @@ def callback_costs(steps: int = 2000) -> dict[str, float]:
     parts run in this order, those marked 'overlapped' beside the others on another core: the
     sim integrating and publishing the state, then scoring it (overlapped); the LIDAR node's
     scan of it (overlapped: the baseline reads none); the policy node answering the state."""
-    from quad_sim.core.scenarios import BUILTIN
+    from quad_sim.core.world.scenarios import BUILTIN
     from quad_sim.ros import wire
     from quad_sim.ros.lidar_node import LidarNode
     from quad_sim.ros.policy_node import PolicyNode

@@ -54,8 +54,8 @@ from quad_policy.files import normalization_beside  # noqa: E402
 from quad_sim.core.config import SimConfig  # noqa: E402
 from quad_sim.core.config import from_mapping  # noqa: E402
 from quad_sim.core.config import to_mapping  # noqa: E402
-from quad_sim.core.scenarios import TRAINING  # noqa: E402
-from quad_sim.core.scenarios import UNSEEN  # noqa: E402
+from quad_sim.core.world.scenarios import TRAINING  # noqa: E402
+from quad_sim.core.world.scenarios import UNSEEN  # noqa: E402
 from quad_train.cli import add_ray_arguments  # noqa: E402
 from quad_train.cli import runner  # noqa: E402
 from quad_train.config import TrainConfig  # noqa: E402

@@ -36,14 +36,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from quad_sim.core import dynamics
-from quad_sim.core.actions import forces_to_action
-from quad_sim.core.collision_prevention import CollisionPrevention
 from quad_sim.core.config import SimConfig
-from quad_sim.core.dynamics import QuadParams
-from quad_sim.core.scenarios import BUILTIN
-from quad_sim.core.scenarios import ScenarioMix
 from quad_sim.core.simulator import EndReason
+from quad_sim.core.vehicle.actions import forces_to_action
+from quad_sim.core.vehicle.collision_prevention import CollisionPrevention
+from quad_sim.core.world import dynamics
+from quad_sim.core.world.dynamics import QuadParams
+from quad_sim.core.world.scenarios import BUILTIN
+from quad_sim.core.world.scenarios import ScenarioMix
 from quad_train.vec_env import make_vec_env
 
 SPACES: dict[str, SimConfig] = {

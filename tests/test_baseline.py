@@ -4,27 +4,27 @@
 import numpy as np
 import pytest
 
-from quad_sim.core.actions import VelocityCommand
-from quad_sim.core.actions import action_to_forces
-from quad_sim.core.actions import forces_to_action
-from quad_sim.core.autopilot import Autopilot
-from quad_sim.core.autopilot import AutopilotGains
-from quad_sim.core.autopilot import mix
-from quad_sim.core.baseline import BaselineController
-from quad_sim.core.collision_prevention import CollisionPrevention
-from quad_sim.core.collision_prevention import cap_velocity
-from quad_sim.core.collision_prevention import guide_velocity
 from quad_sim.core.config import SimConfig
-from quad_sim.core.disturbances import Airframe
-from quad_sim.core.disturbances import Disturbances
-from quad_sim.core.dynamics import QuadParams
-from quad_sim.core.episode import EpisodeRules
-from quad_sim.core.lidar import LidarConfig
-from quad_sim.core.scenarios import Scenario
-from quad_sim.core.sensing import Sensing
-from quad_sim.core.sensing import no_returns
 from quad_sim.core.simulator import BatchSimulator
 from quad_sim.core.simulator import EndReason
+from quad_sim.core.vehicle.actions import VelocityCommand
+from quad_sim.core.vehicle.actions import action_to_forces
+from quad_sim.core.vehicle.actions import forces_to_action
+from quad_sim.core.vehicle.autopilot import Autopilot
+from quad_sim.core.vehicle.autopilot import AutopilotGains
+from quad_sim.core.vehicle.autopilot import mix
+from quad_sim.core.vehicle.baseline import BaselineController
+from quad_sim.core.vehicle.collision_prevention import CollisionPrevention
+from quad_sim.core.vehicle.collision_prevention import cap_velocity
+from quad_sim.core.vehicle.collision_prevention import guide_velocity
+from quad_sim.core.vehicle.sensing import Sensing
+from quad_sim.core.vehicle.sensing import no_returns
+from quad_sim.core.world.disturbances import Airframe
+from quad_sim.core.world.disturbances import Disturbances
+from quad_sim.core.world.dynamics import QuadParams
+from quad_sim.core.world.episode import EpisodeRules
+from quad_sim.core.world.lidar import LidarConfig
+from quad_sim.core.world.scenarios import Scenario
 from quad_train.evaluate import run_episodes
 
 P = QuadParams()
@@ -130,8 +130,8 @@ def test_baseline_flies_obstacle_free_scenarios(scenario):
 
 
 def test_rate_command_zero_is_hover_at_rest():
-    from quad_sim.core.actions import RateCommand
-    from quad_sim.core.autopilot import rate_command_to_forces
+    from quad_sim.core.vehicle.actions import RateCommand
+    from quad_sim.core.vehicle.autopilot import rate_command_to_forces
 
     forces = rate_command_to_forces(np.zeros((1, 4)), np.zeros((1, 3)), RateCommand(), P)
     assert forces == pytest.approx(np.full((1, 4), P.hover_force))
@@ -145,10 +145,10 @@ def test_rate_command_zero_is_hover_at_rest():
 
 
 def test_rate_action_is_what_rate_command_to_forces_decodes():
-    from quad_sim.core.actions import RateCommand
-    from quad_sim.core.actions import rate_action
-    from quad_sim.core.autopilot import rate_command_to_forces
-    from quad_sim.core.autopilot import rate_control
+    from quad_sim.core.vehicle.actions import RateCommand
+    from quad_sim.core.vehicle.actions import rate_action
+    from quad_sim.core.vehicle.autopilot import rate_command_to_forces
+    from quad_sim.core.vehicle.autopilot import rate_control
 
     command, rates = RateCommand(), np.array([[0.3, -0.2, 0.1]])
     thrust, targets = np.array([-1.2 * P.mass * P.gravity]), np.array([[1.5, -2.0, 0.4]])
@@ -173,7 +173,7 @@ def test_baseline_flies_3d_through_the_rate_command_action():
 
 
 def test_velocity_command_zero_is_the_baseline_and_offsets_turn_the_velocity():
-    from quad_sim.core.actions import VelocityCommand
+    from quad_sim.core.vehicle.actions import VelocityCommand
 
     rng = np.random.default_rng(0)
     nav = rng.uniform(-0.5, 0.5, (8, 17)).astype(np.float32)  # any attitude, speed, errors
@@ -208,7 +208,7 @@ def test_velocity_command_zero_is_the_baseline_and_offsets_turn_the_velocity():
 
 
 def test_velocity_command_lookahead_moves_the_line_of_sight():
-    from quad_sim.core.actions import VelocityCommand
+    from quad_sim.core.vehicle.actions import VelocityCommand
 
     # At rest, level, facing north on a path north: 4 m right of it and 2 m below, the line
     # of sight of look-ahead Δ is χ_d = atan2(-4, Δ), υ_d = atan2(2, |(4, Δ)|) (docs/model.md

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from quad_sim.core import dynamics
-from quad_sim.core import lidar
-from quad_sim.core.dynamics import QuadState
+from quad_sim.core.world import dynamics
+from quad_sim.core.world import lidar
+from quad_sim.core.world.dynamics import QuadState
 from quad_sim.ros import conversions as conv
 
 STAMP = conv.to_time(12.34)

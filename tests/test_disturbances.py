@@ -8,27 +8,26 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quad_sim.core import dynamics
-from quad_sim.core import noise
 from quad_sim.core.config import SimConfig
-from quad_sim.core.disturbances import Aero
-from quad_sim.core.disturbances import Airframe
-from quad_sim.core.disturbances import Disturbances
-from quad_sim.core.disturbances import Estimate
-from quad_sim.core.disturbances import LidarNoise
-from quad_sim.core.disturbances import Wind
-from quad_sim.core.disturbances import WorldState
-from quad_sim.core.disturbances import load_profile
-from quad_sim.core.disturbances import noisy_ranges
-from quad_sim.core.dynamics import QuadParams
-from quad_sim.core.episode import EpisodeRules
-from quad_sim.core.scenarios import Scenario
-from quad_sim.core.scenarios import get_scenario
-from quad_sim.core.sensing import Sensing
 from quad_sim.core.simulator import BatchSimulator
+from quad_sim.core.vehicle.sensing import Sensing
+from quad_sim.core.world import dynamics
+from quad_sim.core.world import noise
+from quad_sim.core.world.disturbances import Aero
+from quad_sim.core.world.disturbances import Airframe
+from quad_sim.core.world.disturbances import Disturbances
+from quad_sim.core.world.disturbances import Estimate
+from quad_sim.core.world.disturbances import LidarNoise
+from quad_sim.core.world.disturbances import Wind
+from quad_sim.core.world.disturbances import WorldState
+from quad_sim.core.world.disturbances import load_profile
+from quad_sim.core.world.disturbances import noisy_ranges
+from quad_sim.core.world.dynamics import QuadParams
+from quad_sim.core.world.episode import EpisodeRules
+from quad_sim.core.world.scenarios import Scenario
+from quad_sim.core.world.scenarios import get_scenario
 
 P = QuadParams()
-CORE = Path(dynamics.__file__).parent
 
 
 def keys(n: int) -> np.ndarray:
@@ -292,29 +291,42 @@ def test_the_named_profiles_meet_the_realistic_floor_and_harsh_doubles_it():
     assert harsh.latency == pytest.approx(2 * real.latency)
 
 
-VEHICLE_SIDE = ('actions', 'autopilot', 'collision_prevention', 'baseline', 'sensing',
-                'flight_controller', 'clock')
-WORLD = {'simulator', 'scenarios', 'disturbances', 'noise', 'reward', 'metrics'}
+VEHICLE = Path(dynamics.__file__).parents[1] / 'vehicle'
+WORLD_TYPES = {'QuadParams', 'POSITION', 'QUATERNION', 'VELOCITY', 'ANGULAR_VELOCITY',
+               'LidarConfig', 'ray_directions', 'closeness'}
+"""All the vehicle side may take from the world side: the vehicle's parameters and its state's
+layout, and the LIDAR's config and geometry (its rays' directions and the grid it reports)."""
 
 
-def test_the_vehicle_side_has_no_way_to_the_spheres_or_the_true_state():
-    # Its modules import nothing that holds the world, and no function of theirs takes the
-    # spheres or a true state: the loops are handed a Sensing, whose fields are what the
-    # vehicle's sensors report.
+def test_the_vehicle_side_takes_only_types_and_config_from_the_world():
+    # Its modules import nothing of the world but WORLD_TYPES (no module of it, no simulator,
+    # no scenario), and no function of theirs takes the spheres or a true state: the loops
+    # are handed a Sensing, whose fields are what the vehicle's sensors report.
     assert Sensing._fields == ('estimate', 'navigation', 'returns', 'hit')
-    for module in VEHICLE_SIDE:
-        tree = ast.parse((CORE / f'{module}.py').read_text())
-        imported = {a.name.split('.')[-1] for n in ast.walk(tree)
-                    if isinstance(n, ast.ImportFrom) for a in n.names}
-        imported |= {n.module.split('.')[-1] for n in ast.walk(tree)
-                     if isinstance(n, ast.ImportFrom) and n.module}
-        assert not imported & (WORLD | {'BatchSimulator', 'Scenario', 'scan', 'scan_states',
-                                        'Obstacles'}), module
+    modules = sorted(VEHICLE.glob('*.py'))
+    assert {m.stem for m in modules} >= {'actions', 'autopilot', 'collision_prevention',
+                                         'baseline', 'flight_controller', 'sensing'}
+    for file in modules:
+        tree = ast.parse(file.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                assert not any('quad_sim.core' in a.name for a in node.names), file.name
+            if not isinstance(node, ast.ImportFrom) or not (node.module or '').startswith(
+                    'quad_sim.core'):
+                continue
+            parts = node.module.split('.')
+            names = {a.name for a in node.names}
+            if 'world' in parts:
+                assert len(parts) == 4 and names <= WORLD_TYPES, (file.name, node.module, names)
+            elif len(parts) == 2:  # modules of the maths both sides share
+                assert names <= {'frames', 'path'}, (file.name, names)
+            else:
+                assert parts[2] in ('vehicle', 'frames', 'path'), (file.name, node.module)
         for fn in ast.walk(tree):
             if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                names = {a.arg for a in fn.args.args + fn.args.kwonlyargs}
-                assert not names & {'centers', 'radii', 'spheres', 'obstacles', 'x'}, \
-                    f'{module}.{fn.name}'
+                args = {a.arg for a in fn.args.args + fn.args.kwonlyargs}
+                assert not args & {'centers', 'radii', 'spheres', 'obstacles', 'x'}, \
+                    f'{file.stem}.{fn.name}'
 
 
 def test_collision_prevention_from_the_scan_stops_short_of_a_wall():
@@ -323,9 +335,9 @@ def test_collision_prevention_from_the_scan_stops_short_of_a_wall():
     # world and in the realistic one, where it needs the velocity loop's integral (a P loop
     # held at zero commanded velocity against a 4 m/s tail wind creeps on at
     # D w / (k + D) = 0.73 m/s, into the wall).
-    from quad_sim.core.actions import VelocityCommand
-    from quad_sim.core.autopilot import AutopilotGains
-    from quad_sim.core.collision_prevention import CollisionPrevention
+    from quad_sim.core.vehicle.actions import VelocityCommand
+    from quad_sim.core.vehicle.autopilot import AutopilotGains
+    from quad_sim.core.vehicle.collision_prevention import CollisionPrevention
 
     command = VelocityCommand(max_speed=6.0, min_speed=4.0)
     config = SimConfig(action='velocity_command', velocity_command=command,

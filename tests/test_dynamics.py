@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from quad_sim.core import dynamics
 from quad_sim.core import frames
-from quad_sim.core.dynamics import QuadParams
-from quad_sim.core.dynamics import QuadState
+from quad_sim.core.world import dynamics
+from quad_sim.core.world.dynamics import QuadParams
+from quad_sim.core.world.dynamics import QuadState
 
 P = QuadParams()
 HOVER = np.full((1, 4), P.hover_force)

@@ -7,11 +7,11 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import quad_train  # noqa: F401  (registers the env)
-from quad_sim.core.baseline import BaselineController
 from quad_sim.core.config import SimConfig
-from quad_sim.core.dynamics import QuadParams
-from quad_sim.core.episode import EpisodeRules
-from quad_sim.core.scenarios import Scenario
+from quad_sim.core.vehicle.baseline import BaselineController
+from quad_sim.core.world.dynamics import QuadParams
+from quad_sim.core.world.episode import EpisodeRules
+from quad_sim.core.world.scenarios import Scenario
 from quad_train.env import QuadPathColavEnv
 
 HOVER_ACTION = np.full(4, QuadParams().hover_force / 6.0, dtype=np.float32)
@@ -64,8 +64,8 @@ def test_step_info_carries_reward_terms_and_end_reason():
     # by hand, every term is 0 but the collision term of an empty grid, -Σ (β / 12.5)² / Σ β
     # (docs/model.md §7), weighted 1 - λ = 0.4. (The course is measured from the heading at
     # rest, course_blend_speed: the velocity of a hover is a rounding error's.)
-    from quad_sim.core.lidar import LidarConfig
-    from quad_sim.core.reward import ray_weights
+    from quad_sim.core.world.lidar import LidarConfig
+    from quad_sim.core.world.reward import ray_weights
 
     env = QuadPathColavEnv('3d', SimConfig(course_blend_speed=2.0))
     env.reset(seed=0, options={'scenario': straight_layout()})
@@ -115,7 +115,7 @@ def test_reaching_the_end_terminates_with_success():
 
 
 def test_free_fall_ends_by_reward_below_min_and_time_limit_truncates():
-    from quad_sim.core.reward import RewardConfig
+    from quad_sim.core.world.reward import RewardConfig
 
     env = QuadPathColavEnv('3d')
     env.reset(seed=0)
@@ -191,7 +191,7 @@ def test_action_rate_term_prices_each_decisions_change_once():
     # Held for 5 steps, a decision's action changes at its first step only: the term is
     # c_a |a_k - a_(k-1)|² (of the clipped actions) once per decision, and nothing for the
     # first decision of an episode, whose zeros before it never flew.
-    from quad_sim.core.reward import RewardConfig
+    from quad_sim.core.world.reward import RewardConfig
 
     config = SimConfig(action='velocity_command', decision_interval=5,
                        reward=RewardConfig(action_rate_coef=-0.25))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from quad_sim.core.config import SimConfig
-from quad_sim.core.episode import EpisodeRules
+from quad_sim.core.world.episode import EpisodeRules
 from quad_train.cli import main
 from quad_train.evaluate import evaluate
 from quad_train.evaluate import resolve_scenarios
@@ -75,7 +75,7 @@ def test_a_policy_flies_only_a_config_whose_actions_mean_what_it_learnt(tmp_path
 
 
 def test_an_action_that_is_not_numbers_is_a_clear_error():
-    from quad_sim.core.actions import action_to_forces
+    from quad_sim.core.vehicle.actions import action_to_forces
 
     with pytest.raises(ValueError, match='actions must be numbers'):
         action_to_forces(np.array([['a', 'b', 'c', 'd']], dtype=object))
@@ -86,8 +86,8 @@ def test_a_policy_refuses_a_config_with_another_lidar_or_vehicle():
     from pathlib import Path
 
     from quad_sim.controllers import load_controller
-    from quad_sim.core.dynamics import QuadParams
-    from quad_sim.core.lidar import LidarConfig
+    from quad_sim.core.world.dynamics import QuadParams
+    from quad_sim.core.world.lidar import LidarConfig
 
     policy = Path(__file__).resolve().parents[1] / 'policies' / 'default'
     _, own = load_controller(policy)

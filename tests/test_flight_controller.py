@@ -6,16 +6,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from quad_sim.core.actions import action_to_forces
-from quad_sim.core.autopilot import AutopilotGains
-from quad_sim.core.collision_prevention import CollisionPrevention
 from quad_sim.core.config import SimConfig
-from quad_sim.core.disturbances import Disturbances
-from quad_sim.core.flight_controller import FlightController
-from quad_sim.core.scenarios import get_scenario
-from quad_sim.core.sensing import Sensing
-from quad_sim.core.sensing import no_returns
 from quad_sim.core.simulator import BatchSimulator
+from quad_sim.core.vehicle.actions import action_to_forces
+from quad_sim.core.vehicle.autopilot import AutopilotGains
+from quad_sim.core.vehicle.collision_prevention import CollisionPrevention
+from quad_sim.core.vehicle.flight_controller import FlightController
+from quad_sim.core.vehicle.sensing import Sensing
+from quad_sim.core.vehicle.sensing import no_returns
+from quad_sim.core.world.disturbances import Disturbances
+from quad_sim.core.world.scenarios import get_scenario
 
 CONFIG = SimConfig()
 

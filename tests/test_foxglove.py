@@ -17,8 +17,8 @@ from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
 
 from quad_sim.core import frames
-from quad_sim.core import lidar
 from quad_sim.core.config import SimConfig
+from quad_sim.core.world import lidar
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import topics
 from quad_sim.ros import wire
@@ -148,9 +148,9 @@ def test_the_shipped_layout_shows_what_the_view_and_the_bags_carry():
     import json
     from pathlib import Path
 
-    from quad_sim.core.reward import RewardConfig
-    from quad_sim.core.reward import ray_weights
-    from quad_sim.core.reward import reward_terms
+    from quad_sim.core.world.reward import RewardConfig
+    from quad_sim.core.world.reward import ray_weights
+    from quad_sim.core.world.reward import reward_terms
     from quad_sim.ros.recorder_node import TF
     from quad_sim.ros.recorder_node import TWIN_TOPICS
 

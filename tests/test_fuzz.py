@@ -30,17 +30,17 @@ from std_msgs.msg import Header
 from test_conversions import random_state
 
 from quad_sim.core import frames
-from quad_sim.core import lidar
-from quad_sim.core.actions import ACTION_FIELDS
 from quad_sim.core.config import SimConfig
 from quad_sim.core.config import to_mapping
 from quad_sim.core.path import QPMI
-from quad_sim.core.scenarios import BUILTIN
-from quad_sim.core.scenarios import PathGenerator
-from quad_sim.core.scenarios import ScenarioSpec
-from quad_sim.core.scenarios import SphereGenerator
-from quad_sim.core.scenarios import get_scenario
-from quad_sim.core.scenarios import load_scenario
+from quad_sim.core.vehicle.actions import ACTION_FIELDS
+from quad_sim.core.world import lidar
+from quad_sim.core.world.scenarios import BUILTIN
+from quad_sim.core.world.scenarios import PathGenerator
+from quad_sim.core.world.scenarios import ScenarioSpec
+from quad_sim.core.world.scenarios import SphereGenerator
+from quad_sim.core.world.scenarios import get_scenario
+from quad_sim.core.world.scenarios import load_scenario
 from quad_sim.ros import bag
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import topics

@@ -10,7 +10,7 @@ import pytest
 from rclpy.serialization import deserialize_message
 from rclpy.serialization import serialize_message
 
-from quad_sim.core.dynamics import QuadState
+from quad_sim.core.world.dynamics import QuadState
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import topics
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from quad_sim.core import guidance
 from quad_sim.core.path import QPMI
+from quad_sim.core.vehicle import guidance
 
 # A straight path north along +x, level.
 NORTH = QPMI(np.array([[0.0, 0, 0], [50.0, 0, 0], [100.0, 0, 0]]))
@@ -126,9 +126,9 @@ def test_tracking_per_path_shared_path_and_seeded_step_agree():
 
 
 def test_navigation_vector_puts_each_value_where_its_name_says():
-    from quad_sim.core.guidance import Tracking
-    from quad_sim.core.observation import NAVIGATION_INDEX
-    from quad_sim.core.observation import navigation
+    from quad_sim.core.vehicle.guidance import Tracking
+    from quad_sim.core.vehicle.observation import NAVIGATION_INDEX
+    from quad_sim.core.vehicle.observation import navigation
 
     n, k = 2, 3
     nu = np.arange(12.0).reshape(n, 6)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from quad_sim.core import lidar
-from quad_sim.core.lidar import LidarConfig
+from quad_sim.core.world import lidar
+from quad_sim.core.world.lidar import LidarConfig
 
 CFG = LidarConfig()
 AHEAD = (7, 7)  # level row, middle column

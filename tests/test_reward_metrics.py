@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from quad_sim.core import metrics
-from quad_sim.core.episode import EpisodeRules
-from quad_sim.core.lidar import LidarConfig
-from quad_sim.core.reward import RewardConfig
-from quad_sim.core.reward import ray_weights
-from quad_sim.core.reward import reward_terms
+from quad_sim.core.world import metrics
+from quad_sim.core.world.episode import EpisodeRules
+from quad_sim.core.world.lidar import LidarConfig
+from quad_sim.core.world.reward import RewardConfig
+from quad_sim.core.world.reward import ray_weights
+from quad_sim.core.world.reward import reward_terms
 
 CFG = RewardConfig()
 BETA = ray_weights(LidarConfig())

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from quad_sim.core.disturbances import load_profile
+from quad_sim.core.world.disturbances import load_profile
 from quad_train.cli import main
 from quad_train.robustness import level_world
 from quad_train.robustness import wilson

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from quad_sim.core.path import QPMI
-from quad_sim.core.scenarios import BUILTIN
-from quad_sim.core.scenarios import TRAINING
-from quad_sim.core.scenarios import UNSEEN
-from quad_sim.core.scenarios import get_scenario
+from quad_sim.core.world.scenarios import BUILTIN
+from quad_sim.core.world.scenarios import TRAINING
+from quad_sim.core.world.scenarios import UNSEEN
+from quad_sim.core.world.scenarios import get_scenario
 
 
 def draws(name, n=20):

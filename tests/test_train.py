@@ -14,11 +14,11 @@ from stable_baselines3 import PPO
 from quad_policy import PolicyController
 from quad_policy.extractors import EXTRACTORS
 from quad_sim.controllers import load_controller
-from quad_sim.core.actions import VelocityCommand
-from quad_sim.core.collision_prevention import CollisionPrevention
 from quad_sim.core.config import SimConfig
-from quad_sim.core.episode import EpisodeRules
-from quad_sim.core.reward import RewardConfig
+from quad_sim.core.vehicle.actions import VelocityCommand
+from quad_sim.core.vehicle.collision_prevention import CollisionPrevention
+from quad_sim.core.world.episode import EpisodeRules
+from quad_sim.core.world.reward import RewardConfig
 from quad_train.config import PPOConfig
 from quad_train.config import Stage
 from quad_train.config import TrainConfig
@@ -208,7 +208,7 @@ def test_a_stage_changes_what_a_velocity_command_means(tmp_path, tiny_config):
 
 
 def test_vec_env_flies_the_velocity_command_it_is_given():
-    from quad_sim.core.actions import VelocityCommand
+    from quad_sim.core.vehicle.actions import VelocityCommand
     from quad_train.vec_env import QuadVecEnv
 
     env = QuadVecEnv(1, '3d', SimConfig(action='velocity_command'), seed=3)
@@ -246,7 +246,7 @@ def test_a_stage_changes_the_autopilot_a_policy_is_trained_and_flown_with(tmp_pa
 
 
 def test_vec_env_flies_the_autopilot_it_is_given():
-    from quad_sim.core.autopilot import AutopilotGains
+    from quad_sim.core.vehicle.autopilot import AutopilotGains
     from quad_train.vec_env import QuadVecEnv
 
     env = QuadVecEnv(1, 'simple-1d', SimConfig(action='velocity_command'), seed=3)

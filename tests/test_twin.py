@@ -14,10 +14,10 @@ import pytest
 import yaml
 
 from quad_sim.controllers import load_controller
-from quad_sim.core.baseline import BaselineController
 from quad_sim.core.config import SimConfig
 from quad_sim.core.config import to_mapping
-from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.vehicle.baseline import BaselineController
+from quad_sim.core.world.dynamics import QuadParams
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import topics
 from quad_train.env import QuadPathColavEnv
@@ -317,8 +317,8 @@ def test_policy_node_rejects_malformed_messages_and_keeps_answering(procs, watch
                                                                     tiny_policy):
     import numpy as np
 
-    from quad_sim.core import lidar
-    from quad_sim.core.dynamics import QuadState
+    from quad_sim.core.world import lidar
+    from quad_sim.core.world.dynamics import QuadState
 
     commands = []
     watcher.node.create_subscription(conv.JointState, topics.COMMAND, commands.append,
@@ -365,8 +365,8 @@ def test_policy_node_decides_a_step_once_when_its_state_comes_again(tiny_policy,
     # answered; the LIDAR node scans the copy too, and that late scan must not decide the
     # step again once the next state has come (the node would fly another held action).
     # Rotor forces answer every state; actions only the decisions' (every 10 steps).
-    from quad_sim.core import lidar
-    from quad_sim.core.dynamics import QuadState
+    from quad_sim.core.world import lidar
+    from quad_sim.core.world.dynamics import QuadState
     from quad_sim.ros import wire
     from quad_sim.ros.policy_node import PolicyNode
 
@@ -417,7 +417,7 @@ def test_policy_node_decides_a_step_once_when_its_state_comes_again(tiny_policy,
 
 def test_policy_node_refuses_a_config_that_changes_what_its_actions_mean(tmp_path,
                                                                          tiny_policy):
-    from quad_sim.core.actions import VelocityCommand
+    from quad_sim.core.vehicle.actions import VelocityCommand
     from quad_sim.ros.policy_node import PolicyNode
 
     trained = load_controller(tiny_policy)[1]
@@ -435,7 +435,7 @@ def test_policy_node_refuses_a_config_that_changes_what_its_actions_mean(tmp_pat
 
 
 def test_lidar_node_scans_the_decisions_and_any_state_sent_again(tmp_path, procs, watcher):
-    from quad_sim.core.dynamics import QuadState
+    from quad_sim.core.world.dynamics import QuadState
 
     config_file = tmp_path / 'sim.yaml'
     config_file.write_text('decision_interval: 10\n')

@@ -8,8 +8,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.common.vec_env import VecNormalize
 
 from quad_sim.core.config import SimConfig
-from quad_sim.core.episode import EpisodeRules
-from quad_sim.core.reward import RewardConfig
+from quad_sim.core.world.episode import EpisodeRules
+from quad_sim.core.world.reward import RewardConfig
 from quad_train.env import QuadPathColavEnv
 from quad_train.vec_env import make_vec_env
 

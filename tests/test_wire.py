@@ -10,8 +10,8 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Header
 from test_conversions import random_state
 
-from quad_sim.core import lidar
-from quad_sim.core.actions import ACTION_FIELDS
+from quad_sim.core.vehicle.actions import ACTION_FIELDS
+from quad_sim.core.world import lidar
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import wire
 

@@ -1,8 +1,9 @@
 """Anything that flies, by name, with the simulator config it flies with.
 
-``baseline`` is the classical controller (:mod:`quad_sim.core.baseline`); any other name is a
-trained policy (:func:`quad_policy.find_policy`: a shipped policy's name such as ``default``,
-a policy folder or a ``.zip``), which flies the config it was trained with, its flight config.
+``baseline`` is the classical controller (:mod:`quad_sim.core.vehicle.baseline`); any other
+name is a trained policy (:func:`quad_policy.find_policy`: a shipped policy's name such as
+``default``, a policy folder or a ``.zip``), which flies the config it was trained with, its
+flight config.
 Every tool (the evaluation, the twin and its policy node, the scripts) resolves a controller
 here, so ``--controller default`` is all any of them needs.
 """
@@ -15,8 +16,8 @@ from typing import Protocol
 
 import numpy as np
 
-from quad_sim.core.baseline import BaselineController
 from quad_sim.core.config import SimConfig
+from quad_sim.core.vehicle.baseline import BaselineController
 
 BASELINE = 'baseline'
 

@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 
 from quad_sim.core import frames  # noqa: E402
 from quad_sim.core.path import QPMI  # noqa: E402
-from quad_sim.core.scenarios import Scenario  # noqa: E402
+from quad_sim.core.world.scenarios import Scenario  # noqa: E402
 
 
 def _draw_scene(ax, scenario: Scenario, label_path: bool = True) -> None:

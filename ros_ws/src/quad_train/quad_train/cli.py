@@ -112,8 +112,8 @@ def _robustness(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from quad_sim.controllers import flight_config_file
-    from quad_sim.core.disturbances import load_profile
-    from quad_sim.core.scenarios import get_scenario
+    from quad_sim.core.world.disturbances import load_profile
+    from quad_sim.core.world.scenarios import get_scenario
     from quad_train.robustness import robustness
     from quad_train.robustness import table
     from quad_train.robustness import write

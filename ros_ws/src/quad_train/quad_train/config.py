@@ -18,10 +18,10 @@ from quad_sim.core.config import from_mapping
 from quad_sim.core.config import load_yaml
 from quad_sim.core.config import moved_fields
 from quad_sim.core.config import to_mapping
-from quad_sim.core.disturbances import Disturbances
-from quad_sim.core.episode import EpisodeRules
-from quad_sim.core.scenarios import ScenarioMix
-from quad_sim.core.scenarios import get_scenario
+from quad_sim.core.world.disturbances import Disturbances
+from quad_sim.core.world.episode import EpisodeRules
+from quad_sim.core.world.scenarios import ScenarioMix
+from quad_sim.core.world.scenarios import get_scenario
 
 PRESET_DIR = Path(__file__).with_name('presets')
 STAGE_SIM_FIELDS = SimConfig.STAGE_FIELDS

@@ -9,10 +9,10 @@ import numpy as np
 
 from quad_sim.core import decisions
 from quad_sim.core.config import SimConfig
-from quad_sim.core.scenarios import Scenario
-from quad_sim.core.scenarios import ScenarioSpec
-from quad_sim.core.scenarios import get_scenario
 from quad_sim.core.simulator import BatchSimulator
+from quad_sim.core.world.scenarios import Scenario
+from quad_sim.core.world.scenarios import ScenarioSpec
+from quad_sim.core.world.scenarios import get_scenario
 from quad_train import spaces
 
 

@@ -19,16 +19,16 @@ from gymnasium.utils import seeding
 from quad_sim.controllers import Controller
 from quad_sim.controllers import flight_config_file
 from quad_sim.controllers import load_controller
-from quad_sim.core import metrics
 from quad_sim.core.config import SimConfig
-from quad_sim.core.scenarios import BUILTIN
-from quad_sim.core.scenarios import TRAINING
-from quad_sim.core.scenarios import UNSEEN
-from quad_sim.core.scenarios import Scenario
-from quad_sim.core.scenarios import ScenarioSpec
-from quad_sim.core.scenarios import get_scenario
 from quad_sim.core.simulator import BatchSimulator
 from quad_sim.core.simulator import EndReason
+from quad_sim.core.world import metrics
+from quad_sim.core.world.scenarios import BUILTIN
+from quad_sim.core.world.scenarios import TRAINING
+from quad_sim.core.world.scenarios import UNSEEN
+from quad_sim.core.world.scenarios import Scenario
+from quad_sim.core.world.scenarios import ScenarioSpec
+from quad_sim.core.world.scenarios import get_scenario
 
 THESIS_RESULTS: dict[str, dict[str, float | None]] = {
     'simple-1d': {'failure_rate': 0.26, 'collision_rate': None, 'median_ape_m': 0.58},
@@ -135,7 +135,7 @@ def fly(
 ) -> Flight:
     """Fly episodes ``episodes`` at once; episode k is drawn from a generator seeded
     ``seed + k`` (as vehicle k of ``make_vec_env(seed=seed)``), and ends as in the env. An
-    episode's noise is keyed by its layout (:mod:`quad_sim.core.noise`), so it flies the same
+    episode's noise is keyed by its layout (:mod:`quad_sim.core.world.noise`), so it flies the same
     whatever other episodes fly beside it, and its controller sees it in the same block of
     :data:`BLOCK` where ``episodes`` starts at a multiple of it."""
     spec = get_scenario(scenario)

@@ -19,9 +19,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from quad_sim.controllers import load_controller
-from quad_sim.core.disturbances import Disturbances
-from quad_sim.core.disturbances import load_profile
-from quad_sim.core.scenarios import get_scenario
+from quad_sim.core.world.disturbances import Disturbances
+from quad_sim.core.world.disturbances import load_profile
+from quad_sim.core.world.scenarios import get_scenario
 from quad_train.evaluate import Job
 from quad_train.evaluate import Runner
 from quad_train.evaluate import fly_here

@@ -7,7 +7,7 @@ import numpy as np
 from gymnasium import spaces
 
 from quad_sim.core.config import SimConfig
-from quad_sim.core.observation import navigation_fields
+from quad_sim.core.vehicle.observation import navigation_fields
 
 
 def observation_space(config: SimConfig) -> spaces.Dict:

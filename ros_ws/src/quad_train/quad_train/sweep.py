@@ -34,9 +34,9 @@ from typing import Literal
 
 from quad_sim.core.config import from_mapping
 from quad_sim.core.config import load_yaml
-from quad_sim.core.disturbances import Disturbances
-from quad_sim.core.disturbances import load_profile
-from quad_sim.core.scenarios import get_scenario
+from quad_sim.core.world.disturbances import Disturbances
+from quad_sim.core.world.disturbances import load_profile
+from quad_sim.core.world.scenarios import get_scenario
 from quad_train.config import TrainConfig
 
 METRICS = {'success_rate': 'max', 'mean_progress': 'max', 'failure_rate': 'min',

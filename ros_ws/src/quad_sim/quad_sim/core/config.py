@@ -20,21 +20,21 @@ from typing import Any
 import numpy as np
 import yaml
 
-from quad_sim.core.actions import ACTIONS
-from quad_sim.core.actions import ActionSpace
-from quad_sim.core.actions import RateCommand
-from quad_sim.core.actions import VelocityCommand
-from quad_sim.core.autopilot import AutopilotGains
-from quad_sim.core.collision_prevention import CollisionPrevention
-from quad_sim.core.disturbances import Disturbances
-from quad_sim.core.dynamics import MODELS
-from quad_sim.core.dynamics import Model
-from quad_sim.core.dynamics import QuadParams
-from quad_sim.core.episode import EpisodeRules
-from quad_sim.core.guidance import LOOKAHEADS_M
-from quad_sim.core.guidance import checked_blend_speed
-from quad_sim.core.lidar import LidarConfig
-from quad_sim.core.reward import RewardConfig
+from quad_sim.core.vehicle.actions import ACTIONS
+from quad_sim.core.vehicle.actions import ActionSpace
+from quad_sim.core.vehicle.actions import RateCommand
+from quad_sim.core.vehicle.actions import VelocityCommand
+from quad_sim.core.vehicle.autopilot import AutopilotGains
+from quad_sim.core.vehicle.collision_prevention import CollisionPrevention
+from quad_sim.core.vehicle.guidance import LOOKAHEADS_M
+from quad_sim.core.vehicle.guidance import checked_blend_speed
+from quad_sim.core.world.disturbances import Disturbances
+from quad_sim.core.world.dynamics import MODELS
+from quad_sim.core.world.dynamics import Model
+from quad_sim.core.world.dynamics import QuadParams
+from quad_sim.core.world.episode import EpisodeRules
+from quad_sim.core.world.lidar import LidarConfig
+from quad_sim.core.world.reward import RewardConfig
 
 
 def load_yaml(file: str | Path) -> dict[str, Any]:
@@ -228,7 +228,7 @@ class SimConfig:
     course_blend_speed: float = 0.0
     """Below this speed (m/s) the course and elevation the path errors are measured from
     (observation, reward, the autopilot's line of sight) blend from the velocity's towards the
-    level heading (:func:`~quad_sim.core.guidance.vehicle_course`); 0: the velocity's
+    level heading (:func:`~quad_sim.core.vehicle.guidance.vehicle_course`); 0: the velocity's
     (docs/model.md §4), which is undefined at rest and flips with every small change of a slow
     velocity. Not in the thesis."""
 
@@ -259,7 +259,7 @@ class SimConfig:
 
     def with_profile(self, profile: str | Path | Disturbances) -> SimConfig:
         """This config in another world: a profile's name or file, or its disturbances."""
-        from quad_sim.core.disturbances import load_profile
+        from quad_sim.core.world.disturbances import load_profile
 
         if not isinstance(profile, Disturbances):
             profile = load_profile(profile)

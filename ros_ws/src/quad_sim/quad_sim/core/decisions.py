@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from quad_sim.core.metrics import FAILURE_PROGRESS
 from quad_sim.core.simulator import BatchSimulator
 from quad_sim.core.simulator import EndReason
 from quad_sim.core.simulator import StepResult
+from quad_sim.core.world.metrics import FAILURE_PROGRESS
 
 
 def infos(

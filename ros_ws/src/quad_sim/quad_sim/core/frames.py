@@ -28,7 +28,7 @@ _Q_FRD_FLU = np.array([0.0, 1.0, 0.0, 0.0])
 
 ROWS_MAX = 16
 """Batches (N, ...) up to this size go row by row in Python floats (:func:`rotate`,
-:func:`quat_to_euler`, :func:`quad_sim.core.dynamics.step`): for one vehicle (the twin's
+:func:`quat_to_euler`, :func:`quad_sim.core.world.dynamics.step`): for one vehicle (the twin's
 nodes, the single env) several times cheaper than NumPy's per-call cost, the same bits (IEEE
 arithmetic in the same order as the NumPy expressions; tested). Whole env steps cross over
 between 16 and 24 vehicles (2-core VM)."""

@@ -8,7 +8,7 @@ is the VecEnv's job).
 
 It holds both sides apart: the world (the true state, the spheres, the wind; collisions,
 reward and metrics are measured on it) and the vehicle's
-:class:`~quad_sim.core.flight_controller.FlightController`, handed only the vehicle side's
+:class:`~quad_sim.core.vehicle.flight_controller.FlightController`, handed only the vehicle side's
 :class:`Sensing` (the state estimate, the LIDAR's returns of its latest scan, taken at each
 decision): actions go in through it, and only rotor forces come out.
 
@@ -32,25 +32,25 @@ from typing import Any
 
 import numpy as np
 
-from quad_sim.core import dynamics
-from quad_sim.core import lidar
 from quad_sim.core.config import SimConfig
-from quad_sim.core.disturbances import WorldState
-from quad_sim.core.disturbances import noisy_ranges
-from quad_sim.core.flight_controller import FlightController
-from quad_sim.core.guidance import Tracking
-from quad_sim.core.noise import episode_key
-from quad_sim.core.observation import lidar_grid
-from quad_sim.core.observation import navigation_fields
-from quad_sim.core.observation import observation_dict
-from quad_sim.core.observation import observe_navigation
 from quad_sim.core.path import QPMI
-from quad_sim.core.reward import ray_weights
-from quad_sim.core.reward import reward_terms
-from quad_sim.core.scenarios import Scenario
-from quad_sim.core.sensing import Sensing
-from quad_sim.core.sensing import no_returns
-from quad_sim.core.sensing import scan_returns
+from quad_sim.core.vehicle.flight_controller import FlightController
+from quad_sim.core.vehicle.guidance import Tracking
+from quad_sim.core.vehicle.observation import lidar_grid
+from quad_sim.core.vehicle.observation import navigation_fields
+from quad_sim.core.vehicle.observation import observation_dict
+from quad_sim.core.vehicle.observation import observe_navigation
+from quad_sim.core.vehicle.sensing import Sensing
+from quad_sim.core.vehicle.sensing import no_returns
+from quad_sim.core.vehicle.sensing import scan_returns
+from quad_sim.core.world import dynamics
+from quad_sim.core.world import lidar
+from quad_sim.core.world.disturbances import WorldState
+from quad_sim.core.world.disturbances import noisy_ranges
+from quad_sim.core.world.noise import episode_key
+from quad_sim.core.world.reward import ray_weights
+from quad_sim.core.world.reward import reward_terms
+from quad_sim.core.world.scenarios import Scenario
 
 
 class EndReason(IntEnum):

@@ -8,9 +8,10 @@ in NED/FRD, and :mod:`quad_sim.core.frames` is the only place that converts.
   sign (a rotor force acts along +z FRD, so *lift is negative*, hover -1.226 N), stamped with
   the stamp of the state it answers.
 - ``cmd/action``, sensor_msgs/JointState: the policy's action, ``name`` =
-  ``<action space>/<field>`` (:data:`~quad_sim.core.actions.ACTION_FIELDS`), ``effort`` = the
-  four values in [-1, 1], stamped with the stamp of the decision's state; the sim node flies
-  it through the action space's inner loops (its own config's) until the next decision.
+  ``<action space>/<field>`` (:data:`~quad_sim.core.vehicle.actions.ACTION_FIELDS`),
+  ``effort`` = the four values in [-1, 1], stamped with the stamp of the decision's state;
+  the sim node flies it through the action space's inner loops (its own config's) until the
+  next decision.
 - ``scan``, sensor_msgs/PointCloud2: organised 15 x 15 (rows elevation -90° to 90°, columns
   azimuth -168° to 168°), fields x, y, z (ENU ``map``) and range (m); no return: range +inf
   and x, y, z NaN (REP 117).
@@ -42,10 +43,10 @@ from sensor_msgs.msg import PointField
 from visualization_msgs.msg import Marker
 from visualization_msgs.msg import MarkerArray
 
-from quad_sim.core import dynamics
 from quad_sim.core import frames
-from quad_sim.core.actions import ACTION_FIELDS
 from quad_sim.core.path import checked_waypoints
+from quad_sim.core.vehicle.actions import ACTION_FIELDS
+from quad_sim.core.world import dynamics
 
 WORLD_FRAME = 'map'
 BODY_FRAME = 'base_link'

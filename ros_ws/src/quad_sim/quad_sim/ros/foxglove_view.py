@@ -57,11 +57,11 @@ from foxglove.messages import Timestamp
 from foxglove.messages import Vector3
 from rclpy.serialization import deserialize_message
 
-from quad_sim.core import dynamics
 from quad_sim.core import frames
-from quad_sim.core import guidance
-from quad_sim.core.dynamics import QuadParams
 from quad_sim.core.path import QPMI
+from quad_sim.core.vehicle import guidance
+from quad_sim.core.world import dynamics
+from quad_sim.core.world.dynamics import QuadParams
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import topics
 from quad_sim.ros import wire

@@ -17,10 +17,10 @@ import sys
 import numpy as np
 from rclpy.node import Node
 
-from quad_sim.core import lidar
-from quad_sim.core.clock import DecisionClock
-from quad_sim.core.disturbances import noisy_ranges
-from quad_sim.core.noise import episode_key
+from quad_sim.core.vehicle.clock import DecisionClock
+from quad_sim.core.world import lidar
+from quad_sim.core.world.disturbances import noisy_ranges
+from quad_sim.core.world.noise import episode_key
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics

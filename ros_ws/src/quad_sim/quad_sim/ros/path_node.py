@@ -14,7 +14,7 @@ import numpy as np
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from quad_sim.core.scenarios import get_scenario
+from quad_sim.core.world.scenarios import get_scenario
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics

@@ -1,10 +1,10 @@
 """policy_node: the observation from the messages, a controller, the command.
 
 For every state (``odom``) it builds exactly the observation the Gymnasium env gives
-(:mod:`quad_sim.core.observation`, the same closest-point tracking), asks the controller
+(:mod:`quad_sim.core.vehicle.observation`, the same closest-point tracking), asks the controller
 (``baseline``, ``default`` = the shipped policy, or a policy ``.zip``) on the first step of
 every decision (``decision_interval`` steps, on the sim's grid:
-:class:`~quad_sim.core.clock.DecisionClock`; the action is held in between, as in the env;
+:class:`~quad_sim.core.vehicle.clock.DecisionClock`; the action is held in between, as in the env;
 a config with ``observe_action`` shows the controller the previous decision's action, zeros on
 an episode's first, as the env does), and publishes the command, stamped like the state it
 answers. ``command`` says which: ``action`` publishes the action once per decision on
@@ -12,7 +12,7 @@ answers. ``command`` says which: ``action`` publishes the action once per decisi
 decision, so in lockstep the loop goes round once per decision); ``rotor_forces`` publishes on
 ``cmd/rotor_forces`` the forces of the held action at every state, for a simulator that takes
 rotor forces only: the node then hosts the vehicle's
-:class:`~quad_sim.core.flight_controller.FlightController` itself (the autopilot, collision
+:class:`~quad_sim.core.vehicle.flight_controller.FlightController` itself (the autopilot, collision
 prevention from the scans, the config's latency), as the sim node does for actions; ``auto``
 (the default) sends actions where the sim shares this node's config (the ``config``
 parameter, which the twin and the launch file give every node) and rotor forces where the
@@ -41,19 +41,19 @@ from rclpy.node import Node
 
 from quad_sim.controllers import BASELINE
 from quad_sim.controllers import load_controller
-from quad_sim.core.actions import held_action
-from quad_sim.core.actions import no_action
-from quad_sim.core.baseline import BaselineController
-from quad_sim.core.clock import DecisionClock
 from quad_sim.core.config import SimConfig
-from quad_sim.core.flight_controller import FlightController
-from quad_sim.core.observation import lidar_grid
-from quad_sim.core.observation import observation_dict
-from quad_sim.core.observation import observe_navigation
 from quad_sim.core.path import QPMI
-from quad_sim.core.sensing import Sensing
-from quad_sim.core.sensing import no_returns
-from quad_sim.core.sensing import scan_returns
+from quad_sim.core.vehicle.actions import held_action
+from quad_sim.core.vehicle.actions import no_action
+from quad_sim.core.vehicle.baseline import BaselineController
+from quad_sim.core.vehicle.clock import DecisionClock
+from quad_sim.core.vehicle.flight_controller import FlightController
+from quad_sim.core.vehicle.observation import lidar_grid
+from quad_sim.core.vehicle.observation import observation_dict
+from quad_sim.core.vehicle.observation import observe_navigation
+from quad_sim.core.vehicle.sensing import Sensing
+from quad_sim.core.vehicle.sensing import no_returns
+from quad_sim.core.vehicle.sensing import scan_returns
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics

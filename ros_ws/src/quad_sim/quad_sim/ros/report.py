@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from quad_sim.core import frames
-from quad_sim.core import metrics
-from quad_sim.core.scenarios import Scenario
+from quad_sim.core.world import metrics
+from quad_sim.core.world.scenarios import Scenario
 from quad_sim.ros import bag
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import topics

@@ -12,13 +12,13 @@ status go out only while something subscribes to them; the episode's end always 
 It flies either command it is sent, stamped with the stamp of the state it answers: rotor
 forces (``cmd/rotor_forces``, applied as they are) or a policy's action (``cmd/action``, of
 its config's action space), which its simulator's
-:class:`~quad_sim.core.flight_controller.FlightController` holds until the next decision and
-flies through that action space's inner loops (the autopilot's velocity, attitude and rate
-loops for ``velocity_command``) at every step, as the Gymnasium env does: an autopilot on
-board runs the fast loops, and the policy node only decides, every ``decision_interval``
-steps. The flight controller is handed only the vehicle side's ``Sensing`` (the estimate, and
-the returns of its LIDAR model's latest scan: the LIDAR node's scan, drawn with the same keys,
-docs/model.md §13.7), with the config's latency.
+:class:`~quad_sim.core.vehicle.flight_controller.FlightController` holds until the next
+decision and flies through that action space's inner loops (the autopilot's velocity,
+attitude and rate loops for ``velocity_command``) at every step, as the Gymnasium env does:
+an autopilot on board runs the fast loops, and the policy node only decides, every
+``decision_interval`` steps. The flight controller is handed only the vehicle side's
+``Sensing`` (the estimate, and the returns of its LIDAR model's latest scan: the LIDAR node's
+scan, drawn with the same keys, docs/model.md §13.7), with the config's latency.
 
 - ``lockstep``: step k runs only when the command stamped with step k's time arrives (with a
   held action: at the decisions' steps only; the steps in between follow at once); the
@@ -32,7 +32,7 @@ docs/model.md §13.7), with the config's latency.
   clock starts at a whole second at least one second after the previous one ended, so a
   stamp that does not follow the previous one by one step marks a new episode; and on a multiple
   of the decision interval, so the LIDAR and policy nodes tell the decisions' steps from the
-  stamp alone (:class:`~quad_sim.core.clock.DecisionClock`).
+  stamp alone (:class:`~quad_sim.core.vehicle.clock.DecisionClock`).
   With ``busy_poll`` > 0 (the twin sets it) the node polls for the command that long after
   each step instead of sleeping (:func:`runtime.spin`).
 - ``realtime``: a 100 Hz wall-clock timer steps with the latest command, from the first
@@ -68,12 +68,12 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
 
-from quad_sim.core.actions import held_action
-from quad_sim.core.clock import DecisionClock
 from quad_sim.core.path import QPMI
-from quad_sim.core.scenarios import Scenario
 from quad_sim.core.simulator import BatchSimulator
 from quad_sim.core.simulator import EndReason
+from quad_sim.core.vehicle.actions import held_action
+from quad_sim.core.vehicle.clock import DecisionClock
+from quad_sim.core.world.scenarios import Scenario
 from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics

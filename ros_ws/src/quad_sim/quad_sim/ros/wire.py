@@ -22,7 +22,7 @@ import struct
 import numpy as np
 from rclpy.serialization import serialize_message
 
-from quad_sim.core.actions import ACTION_FIELDS
+from quad_sim.core.vehicle.actions import ACTION_FIELDS
 from quad_sim.ros import conversions as conv
 from quad_sim.ros.conversions import MessageError
 

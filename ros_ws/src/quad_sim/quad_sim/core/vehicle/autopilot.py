@@ -4,10 +4,10 @@ A rate loop and mixing through the inverse of B turn a collective force and body
 into rotor forces (``rate_command`` actions stop there); above them, an LOS velocity loop and a
 geometric attitude loop fly a velocity relative to the path's line of sight
 (``velocity_command`` actions, and the baseline's cruise), through collision prevention where
-it is on. The :class:`~quad_sim.core.flight_controller.FlightController` runs them for the
+it is on. The :class:`~quad_sim.core.vehicle.flight_controller.FlightController` runs them for the
 simulator, the env and the twin's nodes.
 
-The loops read only the vehicle side's :class:`~quad_sim.core.sensing.Sensing` (the
+The loops read only the vehicle side's :class:`~quad_sim.core.vehicle.sensing.Sensing` (the
 navigation observation of the state estimate, and the LIDAR's returns for collision
 prevention), so they run wherever a policy does. They recover the line of sight from the
 observed course error, ``χ_d = χ - π χ_e`` (``χ`` from the body velocity and the attitude).
@@ -23,17 +23,17 @@ import numba
 import numpy as np
 
 from quad_sim.core import frames
-from quad_sim.core.actions import RateCommand
-from quad_sim.core.actions import VelocityCommand
-from quad_sim.core.actions import checked_actions
-from quad_sim.core.collision_prevention import CollisionPrevention
-from quad_sim.core.collision_prevention import guide_into
-from quad_sim.core.dynamics import QuadParams
-from quad_sim.core.guidance import checked_blend_speed
-from quad_sim.core.guidance import ssa_scalar
-from quad_sim.core.guidance import vehicle_course
-from quad_sim.core.observation import NAVIGATION_INDEX
-from quad_sim.core.sensing import Sensing
+from quad_sim.core.vehicle.actions import RateCommand
+from quad_sim.core.vehicle.actions import VelocityCommand
+from quad_sim.core.vehicle.actions import checked_actions
+from quad_sim.core.vehicle.collision_prevention import CollisionPrevention
+from quad_sim.core.vehicle.collision_prevention import guide_into
+from quad_sim.core.vehicle.guidance import checked_blend_speed
+from quad_sim.core.vehicle.guidance import ssa_scalar
+from quad_sim.core.vehicle.guidance import vehicle_course
+from quad_sim.core.vehicle.observation import NAVIGATION_INDEX
+from quad_sim.core.vehicle.sensing import Sensing
+from quad_sim.core.world.dynamics import QuadParams
 
 
 def mix(thrust: np.ndarray, moments: np.ndarray, params: QuadParams = QuadParams(),
@@ -269,7 +269,7 @@ def _fly_rows(nav, index, loop, lookahead, speed, offsets, positions, returns, h
     error ``e_R = ½ vee(R_dᵀ R - Rᵀ R_d)`` (Lee et al. 2010) of the attitude that gives that
     force facing the heading. Scalar code: NumPy's matrix products need SciPy in Numba. With
     ``stop_distance`` >= 0, the velocity towards the LIDAR's returns is capped, and turned
-    where it is (:func:`~quad_sim.core.collision_prevention.guide_velocity`); with an
+    where it is (:func:`~quad_sim.core.vehicle.collision_prevention.guide_velocity`); with an
     integral gain, the velocity loop's ``integral`` (N, 3) advances."""
     rot = np.empty((3, 3))
     desired = np.empty((3, 3))

@@ -13,15 +13,15 @@ from typing import NamedTuple
 import numpy as np
 
 from quad_sim.core import frames
-from quad_sim.core.lidar import LidarConfig
-from quad_sim.core.lidar import ray_directions
+from quad_sim.core.world.lidar import LidarConfig
+from quad_sim.core.world.lidar import ray_directions
 
 
 class Sensing(NamedTuple):
     """The vehicle side's view of N vehicles."""
 
     estimate: np.ndarray
-    """(N, 13) the packed state estimate (:class:`~quad_sim.core.dynamics.QuadState`)."""
+    """(N, 13) the packed state estimate (:class:`~quad_sim.core.world.dynamics.QuadState`)."""
     navigation: np.ndarray
     """(N, 17) the navigation observation of the estimate."""
     returns: np.ndarray

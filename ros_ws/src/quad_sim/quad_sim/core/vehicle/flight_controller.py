@@ -2,7 +2,7 @@
 §12).
 
 It is the vehicle's on-board computer for N vehicles, built from the flight config and handed
-only the vehicle side's :class:`~quad_sim.core.sensing.Sensing` (the state estimate and the
+only the vehicle side's :class:`~quad_sim.core.vehicle.sensing.Sensing` (the state estimate and the
 LIDAR's returns): it holds no sphere and no true state. It owns all the vehicle keeps from
 one step to the next:
 
@@ -11,7 +11,7 @@ one step to the next:
   held, and flown at every step in between;
 - the latency queue: the action acting at a step is the one given ``latency`` s before (an
   episode's first until then);
-- the autopilot (:class:`~quad_sim.core.autopilot.Autopilot`) of the config's action space,
+- the autopilot (:class:`~quad_sim.core.vehicle.autopilot.Autopilot`) of the config's action space,
   with its velocity loop's integral, and collision prevention.
 
 The simulator (and through it the envs and the evaluation), the twin's sim node and its
@@ -24,15 +24,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from quad_sim.core import dynamics
-from quad_sim.core.actions import action_to_forces
-from quad_sim.core.actions import checked_actions
-from quad_sim.core.actions import held_action
-from quad_sim.core.actions import no_action
-from quad_sim.core.autopilot import Autopilot
-from quad_sim.core.autopilot import rate_command_to_forces
-from quad_sim.core.clock import DecisionClock
-from quad_sim.core.sensing import Sensing
+from quad_sim.core.vehicle.actions import action_to_forces
+from quad_sim.core.vehicle.actions import checked_actions
+from quad_sim.core.vehicle.actions import held_action
+from quad_sim.core.vehicle.actions import no_action
+from quad_sim.core.vehicle.autopilot import Autopilot
+from quad_sim.core.vehicle.autopilot import rate_command_to_forces
+from quad_sim.core.vehicle.clock import DecisionClock
+from quad_sim.core.vehicle.sensing import Sensing
+from quad_sim.core.world.dynamics import ANGULAR_VELOCITY
 
 
 class FlightController:
@@ -129,7 +129,7 @@ class FlightController:
     def _forces(self, action: np.ndarray, sensing: Sensing) -> np.ndarray:
         config = self.config
         if config.action == 'rate_command':
-            return rate_command_to_forces(action, sensing.estimate[:, dynamics.ANGULAR_VELOCITY],
+            return rate_command_to_forces(action, sensing.estimate[:, ANGULAR_VELOCITY],
                                           config.rate_command, config.params)
         if config.action == 'velocity_command':
             return self.autopilot.velocity_forces(action, sensing, self.integral)

@@ -24,13 +24,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from quad_sim.core import dynamics
 from quad_sim.core import frames
-from quad_sim.core.guidance import LOOKAHEADS_M
-from quad_sim.core.guidance import Tracking
-from quad_sim.core.guidance import track
-from quad_sim.core.lidar import closeness
 from quad_sim.core.path import QPMI
+from quad_sim.core.vehicle.guidance import LOOKAHEADS_M
+from quad_sim.core.vehicle.guidance import Tracking
+from quad_sim.core.vehicle.guidance import track
+from quad_sim.core.world.dynamics import POSITION
+from quad_sim.core.world.dynamics import QUATERNION
+from quad_sim.core.world.dynamics import VELOCITY
+from quad_sim.core.world.lidar import closeness
 
 
 def navigation_fields(lookaheads: tuple[float, ...] = LOOKAHEADS_M) -> tuple[str, ...]:
@@ -66,24 +68,25 @@ def navigation(nu: np.ndarray, euler: np.ndarray, tracking: Tracking) -> np.ndar
 
 def observe_navigation(
     path: QPMI,
-    x: np.ndarray,
+    states: np.ndarray,
     lookaheads: tuple[float, ...],
     previous: Tracking | None = None,
     euler: np.ndarray | None = None,
     course_blend_speed: float = 0.0,
 ) -> tuple[Tracking, np.ndarray]:
-    """The tracking and the navigation vector (N, 17) of N packed states ``x`` (N, 13).
+    """The tracking and the navigation vector (N, 17) of N packed states (N, 13): the
+    vehicle's estimates (the simulator also tracks the truth with it, for the reward).
     ``previous`` is the last step's tracking, which seeds the closest-point search; None at
     the start of an episode, where the search starts at s = 0. ``euler`` (N, 3) are the
     states' Euler angles if the caller has them already (the LIDAR needs them too).
     ``course_blend_speed``: :attr:`SimConfig.course_blend_speed`."""
-    quat = x[:, dynamics.QUATERNION]
-    velocity_ned = frames.rotate(quat, x[:, dynamics.VELOCITY])
-    s_hint = np.zeros(len(x)) if previous is None else previous.s
+    quat = states[:, QUATERNION]
+    velocity_ned = frames.rotate(quat, states[:, VELOCITY])
+    s_hint = np.zeros(len(states)) if previous is None else previous.s
     euler = frames.quat_to_euler(quat) if euler is None else euler
-    tracking = track(path, x[:, dynamics.POSITION], velocity_ned, s_hint, lookaheads, previous,
+    tracking = track(path, states[:, POSITION], velocity_ned, s_hint, lookaheads, previous,
                      euler[:, 2], course_blend_speed)
-    return tracking, navigation(x[:, dynamics.VELOCITY.start:], euler, tracking)
+    return tracking, navigation(states[:, VELOCITY.start:], euler, tracking)
 
 
 def lidar_grid(ranges: np.ndarray, max_range: float) -> np.ndarray:
@@ -93,7 +96,7 @@ def lidar_grid(ranges: np.ndarray, max_range: float) -> np.ndarray:
 
 def observe(
     path: QPMI,
-    x: np.ndarray,
+    states: np.ndarray,
     ranges: np.ndarray,
     lookaheads: tuple[float, ...],
     max_range: float,
@@ -101,12 +104,13 @@ def observe(
     euler: np.ndarray | None = None,
     course_blend_speed: float = 0.0,
 ) -> tuple[Tracking, np.ndarray, np.ndarray]:
-    """The observation of N packed states ``x`` (N, 13) with LIDAR ranges (N, H, W):
+    """The observation of N packed states (N, 13) with LIDAR ranges (N, H, W):
     (tracking, navigation (N, 17), closeness (N, 1, H, W) float32), from
     :func:`observe_navigation` and :func:`lidar_grid`. The simulator and the ROS policy node
     both build it from these, so a policy sees the same numbers in training and on the
     twin."""
-    tracking, nav = observe_navigation(path, x, lookaheads, previous, euler, course_blend_speed)
+    tracking, nav = observe_navigation(path, states, lookaheads, previous, euler,
+                                       course_blend_speed)
     return tracking, nav, lidar_grid(ranges, max_range)
 
 

@@ -171,7 +171,7 @@ def _packed_derivative(s: list, accel_z, ang_accel, gravity, inertia, coriolis: 
     float for one vehicle. Arithmetic only, so one body of equations serves both: for the
     single env or a ROS node, NumPy's per-call overhead, not arithmetic, is what a step costs,
     and Python floats cost a fraction of it. ``air`` (wind, D, c_D / m) adds the drag of
-    :class:`~quad_sim.core.disturbances.Aero` on the airspeed.
+    :class:`~quad_sim.core.world.disturbances.Aero` on the airspeed.
     """
     w, qx, qy, qz, u, v, wz, p, q, r = s[3:]
     # Position rate R v, by v + w t + q_v × t with t = 2 q_v × v.
@@ -265,7 +265,7 @@ def step(
         params: physical parameters.
         model: ``"rigid_body"`` or ``"thesis"``.
         body: per-vehicle mass, arm, λ and inertias
-            (:class:`~quad_sim.core.disturbances.Body`), where they differ from ``params``.
+            (:class:`~quad_sim.core.world.disturbances.Body`), where they differ from ``params``.
         air: (wind (N, 3) NED m/s, rotor drag D (3,) 1/s, parasitic drag c_D (3,) N/(m/s)²),
             the wind held over the step; None: no drag.
 

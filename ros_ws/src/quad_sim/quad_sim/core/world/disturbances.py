@@ -6,7 +6,7 @@ which the simulator runs exactly the arithmetic it ran before disturbances exist
 profiles (``ideal``, ``realistic``, ``harsh``; :func:`load_profile`) live in
 ``quad_sim/profiles/`` with the source of every figure. :class:`WorldState` holds what the
 disturbances carry from step to step for N vehicles; every draw is keyed by the episode and
-its step (:mod:`quad_sim.core.noise`).
+its step (:mod:`quad_sim.core.world.noise`).
 """
 
 from __future__ import annotations
@@ -19,10 +19,10 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from quad_sim.core import noise
-from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.world import noise
+from quad_sim.core.world.dynamics import QuadParams
 
-PROFILES_DIR = Path(__file__).resolve().parent.parent / 'profiles'
+PROFILES_DIR = Path(__file__).resolve().parents[2] / 'profiles'
 """Where the named profiles are installed."""
 
 FT = 0.3048
@@ -305,7 +305,8 @@ class WorldState:
         params: the nominal vehicle.
 
     Attributes:
-        keys (ndarray (N,) uint64): the episodes' keys (:func:`~quad_sim.core.noise.episode_key`).
+        keys (ndarray (N,) uint64): the episodes' keys
+            (:func:`~quad_sim.core.world.noise.episode_key`).
         mean_wind (ndarray (N, 3)): the steady wind, NED, m/s.
         sigma (ndarray (N, 3)), decay (ndarray (N, 3)): the turbulence's σ (u, v, w), m/s, and
             its filters' per-step decay exp(-V dt / L).

@@ -2,7 +2,7 @@
 what the LIDAR returned.
 
 As PX4's works from its distance sensors, this one works from the latest scan's returns
-(:class:`~quad_sim.core.sensing.Sensing`), held between scans: the commanded velocity's
+(:class:`~quad_sim.core.vehicle.sensing.Sensing`), held between scans: the commanded velocity's
 component towards each return is capped at ``sqrt(2 brake (gap - stop_distance))``, ``gap``
 the distance to the return less the safety radius. What flies across the returns stays, so
 the vehicle slides along a surface and stops short of one head on. Its settings are their own

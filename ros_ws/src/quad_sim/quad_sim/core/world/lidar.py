@@ -111,7 +111,7 @@ def scan_states(
     x: np.ndarray, centers: np.ndarray, radii: np.ndarray, config: LidarConfig = LidarConfig()
 ) -> tuple[np.ndarray, np.ndarray]:
     """The scans of N vehicles at packed states ``x`` (N, 13) (position and attitude; see
-    :class:`~quad_sim.core.dynamics.QuadState`): the one way a state is scanned, by the
+    :class:`~quad_sim.core.world.dynamics.QuadState`): the one way a state is scanned, by the
     simulator and by the twin's LIDAR node alike.
 
     Returns:

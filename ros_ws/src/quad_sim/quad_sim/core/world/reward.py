@@ -1,5 +1,5 @@
 """Reward (thesis §3.5, Table 3.3; docs/model.md §7); the episode's end rules are
-:mod:`quad_sim.core.episode`'s.
+:mod:`quad_sim.core.world.episode`'s.
 
 Per step ``r = λ r_pf + r_s + (1 - λ) r_ca + r_prog + r_crash`` with
 
@@ -26,7 +26,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from quad_sim.core.lidar import LidarConfig
+from quad_sim.core.world.lidar import LidarConfig
 
 
 @dataclass(frozen=True)
@@ -63,7 +63,7 @@ class RewardConfig:
         'min_total': 'episode', 'max_steps': 'episode', 'end_radius': 'episode',
         'safety_radius': 'episode'}
     """The episode's end rules, a section of their own from 0.6.0
-    (:class:`~quad_sim.core.episode.EpisodeRules`): a config that has them here still
+    (:class:`~quad_sim.core.world.episode.EpisodeRules`): a config that has them here still
     loads, with a warning."""
 
     def __post_init__(self) -> None:

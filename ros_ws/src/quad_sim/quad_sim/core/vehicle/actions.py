@@ -7,7 +7,7 @@
 - ``velocity_command``: a speed and offsets of course, elevation and heading from the path's
   line of sight (:class:`VelocityCommand`).
 
-This module only decodes actions; :mod:`quad_sim.core.autopilot` flies them.
+This module only decodes actions; :mod:`quad_sim.core.vehicle.autopilot` flies them.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Literal
 
 import numpy as np
 
-from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.world.dynamics import QuadParams
 
 ACTIONS = ('rotor_forces', 'rate_command', 'velocity_command')
 """The action spaces, as ``SimConfig.action`` names them."""
@@ -74,7 +74,7 @@ class RateCommand:
 
     Action ``a`` in [-1, 1]⁴: ``a[0]`` sets the collective lift to ``m g (1 + a[0])``
     (0 to 2 g), ``a[1:]`` the body-rate targets ``a[1:] * max_rates``; the autopilot's rate
-    loop and mixing (:func:`quad_sim.core.autopilot.rate_command_to_forces`) turn them into
+    loop and mixing (:func:`quad_sim.core.vehicle.autopilot.rate_command_to_forces`) turn them into
     rotor forces.
     """
 
@@ -126,7 +126,7 @@ class VelocityCommand:
     """Heading offset from the course at |a[3]| = 1, rad."""
     lookahead: float | None = None
     """Look-ahead Δ of the line of sight that the offsets turn, m; None: the autopilot's
-    (:attr:`~quad_sim.core.autopilot.AutopilotGains.lookahead`). Beside an obstacle on the
+    (:attr:`~quad_sim.core.vehicle.autopilot.AutopilotGains.lookahead`). Beside an obstacle on the
     path, the line of sight of a short look-ahead points back across the path, into the
     obstacle (at 11 m off the path, 75° off the path's direction with Δ = 3 m, 48° with
     10 m), so a policy must hold a large offset all the way round; a longer one leaves more of
@@ -136,7 +136,7 @@ class VelocityCommand:
         'stop_distance': 'prevention', 'brake': 'prevention', 'guide_angle_deg': 'prevention'}
     """Fields that moved to another section of a :class:`~quad_sim.core.config.SimConfig`
     in 0.6.0 (collision prevention's,
-    :class:`~quad_sim.core.collision_prevention.CollisionPrevention`): a config that has
+    :class:`~quad_sim.core.vehicle.collision_prevention.CollisionPrevention`): a config that has
     them here still loads, with a warning."""
 
     def __post_init__(self) -> None:

@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from quad_sim.core.actions import ACTIONS
-from quad_sim.core.actions import RateCommand
-from quad_sim.core.actions import VelocityCommand
-from quad_sim.core.actions import forces_to_action
-from quad_sim.core.actions import rate_action
-from quad_sim.core.autopilot import Autopilot
-from quad_sim.core.autopilot import AutopilotGains
-from quad_sim.core.dynamics import QuadParams
+from quad_sim.core.vehicle.actions import ACTIONS
+from quad_sim.core.vehicle.actions import RateCommand
+from quad_sim.core.vehicle.actions import VelocityCommand
+from quad_sim.core.vehicle.actions import forces_to_action
+from quad_sim.core.vehicle.actions import rate_action
+from quad_sim.core.vehicle.autopilot import Autopilot
+from quad_sim.core.vehicle.autopilot import AutopilotGains
+from quad_sim.core.world.dynamics import QuadParams
 
 
 class BaselineController:
