@@ -131,26 +131,19 @@ class SimNode(Node):
         self.poll_until = 0.0  # runtime.spin polls until then
         self.dt = self.config.params.step_size
         self.sim = BatchSimulator(1, self.config)
+        self.clock = DecisionClock.for_config(self.config)
         self.layout: dict[str, object] = {}
         self.episode = -1
         self.tick = 0  # sim time in steps; time = tick * dt
+        self.first_tick = 0  # of the current episode
         self.running = False
+        self.end_reason = ''
         self.last_reward = 0.0
         self.last_terms: dict[str, np.ndarray] = {}
-        self.end_reason = ''
-        self.command: np.ndarray | None = None  # the latest rotor forces (realtime)
+        self.sends = 0  # of the current state
+        self.first_step_wall: float | None = None  # monotonic time of the episode's first step
+        self.missed = 0  # failsafe steps
         self.acting = False  # the latest command is an action (else rotor forces)
-        self.new_action: np.ndarray | None = None  # realtime: arrived, not flown yet (1, 4)
-        self.command_wall = -math.inf
-        self.clock = DecisionClock.for_config(self.config)
-        self.missed = 0
-        self.sends = 0
-        # Realtime: when each recent state went out, and the latencies of the commands that
-        # answered them (bounded windows: a long run must not grow the node). Only the states
-        # a command may still answer need their time: a window of 10,000 took 2.1 MB, filled
-        # over the first 100 s at 100 Hz.
-        self.published: OrderedDict[tuple[int, int], float] = _Bounded(self.fresh_steps() + 1)
-        self.latency_ms: deque[float] = deque(maxlen=LATENCY_WINDOW)
         # Deep: with a held action the steps between two decisions go out in a burst.
         self.odom_pub = self.create_publisher(conv.Odometry, topics.ODOM, topics.DEEP)
         self.truth_pub = self.create_publisher(conv.Odometry, topics.GROUND_TRUTH, topics.DEEP)
@@ -169,11 +162,9 @@ class SimNode(Node):
         self.create_subscription(conv.JointState, topics.ACTION, self._on_action,
                                  topics.STREAM, raw=True)
         self.create_service(Trigger, topics.RESET, self._on_reset)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        if self.mode == 'realtime':
-            self.create_timer(self.dt, self._realtime_step, clock=steady)
-        else:
-            self.create_timer(self.resend_period, self._resend, clock=steady)
+        self.loop = Realtime(self) if self.mode == 'realtime' else Lockstep(self)
+        self.create_timer(self.loop.period, self.loop.on_timer,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # --- layout and episodes ------------------------------------------------------------
 
@@ -216,21 +207,13 @@ class SimNode(Node):
         self.tick = self.clock.episode_start(self.tick) if self.episode else 0
         self.first_tick = self.tick
         self.running = True
-        # Realtime: the episode's clock starts with the vehicle side's first command; until
-        # then the first state goes out again every resend period, so a controller that is
-        # still loading (a trained policy takes seconds) costs no failsafe steps.
-        self.armed = self.mode == 'lockstep'
         self.acting = False  # the episode's first decision is still to come
-        self.new_action = None
-        self.sends = 0  # of the current state
-        self.first_step_wall: float | None = None  # monotonic time of the episode's first step
+        self.sends = 0
+        self.first_step_wall = None
         self.end_reason = ''
         self.last_reward = 0.0
-        self.last_terms: dict[str, np.ndarray] = {}
-        self.armed_after = time.monotonic()  # a command after this arms the episode
-        self.waiting = 0  # realtime timer ticks spent waiting for it
-        self.published.clear()
-        self.latency_ms.clear()
+        self.last_terms = {}
+        self.loop.start_episode()
         self.get_logger().info(f'episode {self.episode} starts at t = {self.tick * self.dt:g} s')
         self.publish_state()
 
@@ -249,9 +232,7 @@ class SimNode(Node):
         return conv.to_time(self.tick * self.dt)
 
     def publish_state(self) -> None:
-        if (self.mode == 'lockstep' and self.sim.steps[0] == 0
-                and (self.odom_pub.get_subscription_count() < self.odom_subscribers
-                     or self.truth_pub.get_subscription_count() < self.truth_subscribers)):
+        if not self.loop.may_publish_first_state():
             return  # the re-send timer tries again
         self.publish_odometry()
         self.publish_status()
@@ -275,7 +256,7 @@ class SimNode(Node):
         stamp = self.stamp
         # /clock and the status only where someone listens (the recorder, a monitor): built
         # and sent each step for nobody, they cost the lockstep loop ~15 % of the sim's time.
-        if self.mode == 'lockstep' and self.clock_pub.get_subscription_count():
+        if self.loop.publishes_clock and self.clock_pub.get_subscription_count():
             self.clock_pub.publish(ClockMsg(clock=stamp))
         key = conv.stamp_key(stamp)
         truth = wire.odometry(self.sim.x[0], key)
@@ -285,8 +266,7 @@ class SimNode(Node):
                               wire.odometry(estimate[0], key))
         if self.tf_pub is not None and self.tf_pub.get_subscription_count():
             self.tf_pub.publish(wire.transforms(key, self.sim.x[0], estimate[0]))
-        if self.mode == 'realtime':
-            self.published[key] = time.monotonic()
+        self.loop.published(key)
         self.sends += 1
 
     def publish_status(self, ended: bool = False) -> None:
@@ -302,19 +282,11 @@ class SimNode(Node):
             'wall_time_s': (0.0 if self.first_step_wall is None
                             else round(time.monotonic() - self.first_step_wall, 6)),
             **{f'reward_{k}': float(v[0]) for k, v in self.last_terms.items()},
-            **(self.latency() if self.end_reason else {}),  # the final state's, re-sent too
+            **(self.loop.latency() if self.end_reason else {}),  # the final state's, re-sent too
         })
         self.status_pub.publish(status)
         if ended:
             self.end_pub.publish(status)
-
-    def latency(self) -> dict[str, float]:
-        """Realtime: median and p99 of the episode's state-to-command latencies, ms."""
-        if not self.latency_ms:
-            return {}
-        values = np.asarray(self.latency_ms)
-        return {'latency_median_ms': round(float(np.median(values)), 3),
-                'latency_p99_ms': round(float(np.percentile(values, 99)), 3)}
 
     def step(self, forces: np.ndarray | None = None, action: np.ndarray | None = None) -> None:
         """One step with rotor forces (4,), or else through the flight controller: with
@@ -338,7 +310,7 @@ class SimNode(Node):
         if reason:
             self.running = False
             self.end_reason = reason.label
-            lat = self.latency()
+            lat = self.loop.latency()
             self.get_logger().info(
                 f'episode {self.episode} ended: {reason.label} after {self.sim.steps[0]} '
                 f'steps, progress {self.sim.tracking.progress[0]:.3f}'
@@ -370,70 +342,160 @@ class SimNode(Node):
         """A valid command: rotor forces, or else an action to hold."""
         if not self.running or self.clock.tick(stamp) < self.first_tick:
             return  # an answer to a state of an ended episode (it comes after the end)
-        if self.mode == 'realtime':
-            if not self.answers_recent_state(stamp):
-                self.get_logger().warn(
-                    f'ignored a command stamped {stamp}: not one of the states of this episode '
-                    'published within its freshness', throttle_duration_sec=1.0)
-                return
-            self.command, self.new_action, self.command_wall = forces, action, time.monotonic()
-            self.acting = action is not None
-            sent = self.published.get(stamp)
-            if sent is not None:
-                self.latency_ms.append(1e3 * (self.command_wall - sent))
-        elif stamp == conv.stamp_key(self.stamp):
-            # The first state goes out twice, a re-send period apart, before the loop runs: a
-            # subscriber we already see may not see us yet, and gets that time to match.
-            if self.sim.steps[0] == 0 and self.sends < 2:
-                return
-            self.acting = action is not None
-            self.step(forces, action)
-            # The held action flies on, without waiting, up to the next decision's state.
-            while self.running and self.acting and not self.sim.controller.due()[0]:
-                self.step()
+        self.loop.take(stamp, forces, action)
+
+    def resend(self) -> None:
+        """The current state again (also after the end: a watcher that missed the final
+        status still learns of it)."""
+        if self.running or self.end_reason:
+            self.publish_state()
+
+
+class Lockstep:
+    """Step k runs only when the command stamped with step k's time arrives; the steps of a
+    held action between decisions follow at once. The state waiting for its command goes out
+    again every resend period."""
+
+    publishes_clock = True
+
+    def __init__(self, node: SimNode) -> None:
+        self.node = node
+        self.period = node.resend_period
+
+    def start_episode(self) -> None:
+        """Nothing to arm: the loop runs when the first state's command comes."""
+
+    def may_publish_first_state(self) -> bool:
+        """The first state waits for its subscribers (the policy, the LIDAR, a recorder)."""
+        n = self.node
+        return not (n.sim.steps[0] == 0
+                    and (n.odom_pub.get_subscription_count() < n.odom_subscribers
+                         or n.truth_pub.get_subscription_count() < n.truth_subscribers))
+
+    def published(self, key: tuple[int, int]) -> None:
+        """Nothing to time."""
+
+    def latency(self) -> dict[str, float]:
+        return {}
+
+    def take(self, stamp, forces: np.ndarray | None, action: np.ndarray | None) -> None:
+        n = self.node
+        if stamp != conv.stamp_key(n.stamp):
+            return  # an answer to an earlier state, already flown
+        # The first state goes out twice, a re-send period apart, before the loop runs: a
+        # subscriber we already see may not see us yet, and gets that time to match.
+        if n.sim.steps[0] == 0 and n.sends < 2:
+            return
+        n.acting = action is not None
+        n.step(forces, action)
+        # The held action flies on, without waiting, up to the next decision's state.
+        while n.running and n.acting and not n.sim.controller.due()[0]:
+            n.step()
+
+    def on_timer(self) -> None:
+        self.node.resend()
+
+
+class Realtime:
+    """A wall-clock timer steps at 100 Hz with the latest command, from the episode's first
+    command on; a command older than its freshness makes a failsafe step."""
+
+    publishes_clock = False
+
+    def __init__(self, node: SimNode) -> None:
+        self.node = node
+        self.period = node.dt
+        self.command: np.ndarray | None = None  # the latest rotor forces
+        self.new_action: np.ndarray | None = None  # arrived, not flown yet (1, 4)
+        self.command_wall = -math.inf
+        self.armed = False
+        self.armed_after = -math.inf  # a command after this arms the episode
+        self.waiting = 0  # timer ticks spent waiting for it
+        # When each recent state went out, and the latencies of the commands that answered
+        # them (bounded windows: a long run must not grow the node). Only the states a
+        # command may still answer need their time: a window of 10,000 took 2.1 MB, filled
+        # over the first 100 s at 100 Hz.
+        self.sent: OrderedDict[tuple[int, int], float] = _Bounded(self.fresh_steps() + 1)
+        self.latency_ms: deque[float] = deque(maxlen=LATENCY_WINDOW)
+
+    def start_episode(self) -> None:
+        # The episode's clock starts with the vehicle side's first command; until then the
+        # first state goes out again every resend period, so a controller that is still
+        # loading (a trained policy takes seconds) costs no failsafe steps.
+        self.armed = False
+        self.armed_after = time.monotonic()
+        self.waiting = 0
+        self.new_action = None
+        self.sent.clear()
+        self.latency_ms.clear()
+
+    def may_publish_first_state(self) -> bool:
+        return True
+
+    def published(self, key: tuple[int, int]) -> None:
+        self.sent[key] = time.monotonic()
+
+    def latency(self) -> dict[str, float]:
+        """Median and p99 of the episode's state-to-command latencies, ms."""
+        if not self.latency_ms:
+            return {}
+        values = np.asarray(self.latency_ms)
+        return {'latency_median_ms': round(float(np.median(values)), 3),
+                'latency_p99_ms': round(float(np.percentile(values, 99)), 3)}
+
+    def fresh_steps(self) -> int:
+        """How many steps old a state may be for a command that answers it to be flown."""
+        n = self.node
+        return round((n.command_timeout + n.clock.period) / n.dt)
 
     def answers_recent_state(self, stamp: tuple[int, int]) -> bool:
         """Whether ``stamp`` is that of a state of this episode that this sim published no
         longer ago than a command stays fresh: a command for any other (a peer's forged state,
         a state of another episode) is not flown."""
-        tick = self.clock.tick(stamp)
-        exact = stamp == conv.stamp_key(conv.to_time(tick * self.dt))
-        return (exact and self.first_tick <= tick <= self.tick <= tick + self.fresh_steps())
+        n = self.node
+        tick = n.clock.tick(stamp)
+        exact = stamp == conv.stamp_key(conv.to_time(tick * n.dt))
+        return exact and n.first_tick <= tick <= n.tick <= tick + self.fresh_steps()
 
-    def fresh_steps(self) -> int:
-        """How many steps old a state may be for a command that answers it to be flown."""
-        return round((self.command_timeout + self.clock.period) / self.dt)
+    def take(self, stamp, forces: np.ndarray | None, action: np.ndarray | None) -> None:
+        if not self.answers_recent_state(stamp):
+            self.node.get_logger().warn(
+                f'ignored a command stamped {stamp}: not one of the states of this episode '
+                'published within its freshness', throttle_duration_sec=1.0)
+            return
+        self.command, self.new_action, self.command_wall = forces, action, time.monotonic()
+        self.node.acting = action is not None
+        sent = self.sent.get(stamp)
+        if sent is not None:
+            self.latency_ms.append(1e3 * (self.command_wall - sent))
 
-    def _resend(self) -> None:
-        # Also after the end: a watcher that missed the final status still learns of it.
-        if self.running or self.end_reason:
-            self.publish_state()
-
-    def _realtime_step(self) -> None:
-        if not self.running:
+    def on_timer(self) -> None:
+        n = self.node
+        if not n.running:
             return
         if not self.armed:
             if self.command_wall > self.armed_after:
                 self.armed = True
-                self.get_logger().info(f'episode {self.episode}: the first command came, flying')
+                n.get_logger().info(f'episode {n.episode}: the first command came, flying')
             else:
                 self.waiting += 1
-                if self.waiting % max(1, round(self.resend_period / self.dt)) == 0:
-                    self.publish_state()
+                if self.waiting % max(1, round(n.resend_period / n.dt)) == 0:
+                    n.publish_state()
                 return
-        limit = self.command_timeout + (self.clock.period if self.acting else 0.0)
+        # An action stays fresh a decision period longer: the next comes only then.
+        limit = n.command_timeout + (n.clock.period if n.acting else 0.0)
         fresh = time.monotonic() - self.command_wall <= limit
         if not fresh:
-            self.missed += 1
-            self.get_logger().warn(
+            n.missed += 1
+            n.get_logger().warn(
                 f'no command for {limit:g} s: failsafe hover forces '
-                f'({self.missed} steps so far)', throttle_duration_sec=1.0)
-        if fresh and self.acting:
-            self.step(action=self.new_action)  # None once flown: the held one flies on
+                f'({n.missed} steps so far)', throttle_duration_sec=1.0)
+        if fresh and n.acting:
+            n.step(action=self.new_action)  # None once flown: the held one flies on
             self.new_action = None
         else:
-            hover = np.full(4, self.config.params.hover_force)
-            self.step(self.command if fresh and self.command is not None else hover)
+            hover = np.full(4, n.config.params.hover_force)
+            n.step(self.command if fresh and self.command is not None else hover)
 
 
 def main(args: list[str] | None = None) -> int:
