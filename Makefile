@@ -5,6 +5,8 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
 SOURCES := $(shell find ros_ws/src -path '*/build' -prune -o \( -name '*.py' -o -name '*.xml' -o -name '*.cfg' -o -name '*.yaml' \) -print)
+# The shipped policies, which quad_policy installs (a policy's name finds them anywhere).
+POLICIES := $(wildcard policies/*/model.zip policies/*/*.yaml policies/*/*.pkl policies/*/README.md)
 
 # DDS discovery stays on this machine for everything make starts.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
@@ -20,7 +22,7 @@ $(VENV)/.deps: requirements.txt
 
 # A real (non-editable) install: it writes the ament index, package.xml and executables
 # under the venv prefix, which `ros2 run` needs and `pip install -e` would not write.
-$(VENV)/.installed: $(VENV)/.deps $(SOURCES)
+$(VENV)/.installed: $(VENV)/.deps $(SOURCES) $(POLICIES)
 	rm -rf ros_ws/src/*/build  # pip would copy a stale build/lib (a removed module) again
 	$(PIP) install --quiet --no-deps --no-build-isolation --force-reinstall \
 		ros_ws/src/quad_sim ros_ws/src/quad_policy ros_ws/src/quad_train

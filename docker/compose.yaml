@@ -23,13 +23,13 @@ services:
     command: ros2 run quad_sim path_node --ros-args -p scenario:=3d-obstacles -p seed:=0
   sim:
     <<: *node
-    command: ros2 run quad_sim sim_node --ros-args -p mode:=lockstep -p odom_subscribers:=2 -p truth_subscribers:=2 -p busy_poll:=0.005
+    command: ros2 run quad_sim sim_node --ros-args -p mode:=lockstep -p odom_subscribers:=2 -p truth_subscribers:=2 -p busy_poll:=0.005 -p config:=policies/default/sim.yaml
   lidar:
     <<: *node
-    command: ros2 run quad_sim lidar_node
+    command: ros2 run quad_sim lidar_node --ros-args -p config:=policies/default/sim.yaml
   policy:
     <<: *node
-    command: ros2 run quad_sim policy_node --ros-args -p controller:=baseline -p command:=auto -p busy_poll:=0.005
+    command: ros2 run quad_sim policy_node --ros-args -p controller:=default -p command:=auto -p busy_poll:=0.005 -p config:=policies/default/sim.yaml
 
 networks:
   twin: {}

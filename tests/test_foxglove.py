@@ -53,8 +53,8 @@ def test_a_client_sees_the_lockstep_twin_in_foxglove_schemas(procs, watcher):
     # The sim waits for two odom subscribers: the policy node and this test, which subscribes
     # once the clients have: no step flies unseen.
     twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', '3d-obstacles',
-                        '--seed', '0', '--foxglove', str(port), '--observers', '1',
-                        '--timeout', '150'])
+                        '--seed', '0', '--controller', 'baseline', '--foxglove', str(port),
+                        '--observers', '1', '--timeout', '150'])
     ready, result = threading.Event(), {}
 
     def enough(messages) -> bool:

@@ -56,7 +56,7 @@ def test_every_node_survives_hostile_traffic_and_answers_the_good(procs, watcher
     publishers = {t: watcher.node.create_publisher(
         TYPES[t], t, topics.LATCHED if t in latched else topics.STREAM) for t in TYPES}
     twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', '3d',
-                        '--mode', 'realtime', '--timeout', '200'])
+                        '--controller', 'baseline', '--mode', 'realtime', '--timeout', '200'])
     watcher.spin_until(lambda: len(actions) > 5 and statuses, 120, 'the twin to fly')
     rng = np.random.default_rng(0)
     steps_before, answered_before = int(statuses[-1]['step']), len(actions)

@@ -37,8 +37,13 @@ def test_a_policy_flies_its_flight_config_in_every_node(monkeypatch):
     given = graph.nodes(graph.Options(controller='default', config='mine.yaml'))
     assert {n.parameters.get('config') for n in given if n.executable != 'path_node'} == {
         'mine.yaml'}
-    # The baseline flies any config: none unless given.
-    assert all('config' not in n.parameters for n in graph.nodes(graph.Options()))
+    # The shipped policy is every entry point's default; the baseline flies any config: none
+    # unless given.
+    assert graph.Options().controller == 'default'
+    assert {n.parameters.get('config') for n in graph.nodes(graph.Options())
+            if n.executable != 'path_node'} == {flight}
+    assert all('config' not in n.parameters
+               for n in graph.nodes(graph.Options(controller='baseline')))
     # Realtime: no busy polling, no sim time; a recorder adds a subscriber to wait for.
     realtime = {n.executable: n.parameters
                 for n in graph.nodes(graph.Options(mode='realtime', record='bag'))}

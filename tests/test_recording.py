@@ -50,7 +50,8 @@ def recorded(tmp_path_factory):
     procs = Processes(new_domain())
     try:
         twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario',
-                            '3d-obstacles', '--seed', '2', '--config', str(config),
+                            '3d-obstacles', '--seed', '2', '--controller', 'baseline',
+                            '--config', str(config),
                             '--record', str(tmp / 'bag'), '--record-split', '0.5',
                             '--timeout', '150'])
         out, _ = twin.communicate(timeout=180)
@@ -421,7 +422,8 @@ def test_report_and_replay_read_a_twin_recording_cut_off_mid_episode(tmp_path):
         watcher.node.create_subscription(conv.DiagnosticStatus, topics.STATUS,
                                          statuses.append, topics.DEEP)
         twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', '3d',
-                            '--record', str(tmp_path / 'cut'), '--timeout', '200'])
+                            '--controller', 'baseline', '--record', str(tmp_path / 'cut'),
+                            '--timeout', '200'])
         watcher.spin_until(lambda: len(statuses) > 3000, 180, '3000 steps')
         # The recorder is the twin's child, in a process group of its own.
         out = subprocess.run(['pkill', '-9', '-f', f'output:={tmp_path / "cut"}'])

@@ -25,3 +25,18 @@ def test_shipped_policy_flies_an_episode_of_3d(monkeypatch):
     assert result.end_reasons == ['reached_end']
     assert result.metrics['failure_rate'] == 0.0
     assert result.metrics['median_ape_m'] < 1.0
+
+
+def test_the_shipped_policies_fly_by_name_from_any_directory(tmp_path, monkeypatch):
+    # quad_policy installs them (share/quad_policy/policies): outside the checkout, every
+    # entry point's default still resolves, to the same files.
+    from quad_policy.files import find_policy
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv('QUAD_POLICY_DIR', raising=False)
+    files = find_policy('default')
+    assert files.model.parent.parent.match('share/quad_policy/policies')
+    assert files.model.read_bytes() == (DEFAULT / 'model.zip').read_bytes()
+    assert files.flight_config.read_text() == (DEFAULT / 'sim.yaml').read_text()
+    controller, config = load_controller('default')
+    assert config.action == 'velocity_command' and config.prevents_collisions

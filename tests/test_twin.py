@@ -58,7 +58,8 @@ def lockstep_states(procs, watcher, scenario: str, seed: int, config_file, *args
                                                      conv.odometry_to_state(m)),
             topics.DEEP)
     twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', scenario,
-                        '--seed', str(seed), '--config', str(config_file), *args,
+                        '--seed', str(seed), '--config', str(config_file),
+                        '--controller', 'baseline', *args,
                         '--observers', '1', '--timeout', '150'])
     watcher.spin_until(lambda: twin.poll() is not None, 170, 'the twin to finish')
     output = twin.stdout.read()
@@ -262,7 +263,8 @@ def test_realtime_sim_flies_the_held_action_between_decisions(tmp_path, procs, w
         conv.DiagnosticStatus, topics.STATUS,
         lambda m: statuses.append(conv.status_values(m)), topics.DEEP)
     twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', '3d',
-                        '--mode', 'realtime', '--config', str(config_file), '--timeout', '60'])
+                        '--controller', 'baseline', '--mode', 'realtime', '--config',
+                        str(config_file), '--timeout', '60'])
     watcher.spin_until(lambda: twin.poll() is not None, 80, 'the twin to finish')
     assert twin.returncode == 0, twin.stdout.read()
     log = twin.stdout.read()
@@ -477,7 +479,8 @@ def test_missing_policy_stops_the_twin_before_any_node_starts(procs):
 @pytest.mark.expensive
 def test_a_node_that_dies_stops_the_twin_naming_the_node(procs, tmp_path):
     twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', '3d',
-                        '--config', str(tmp_path / 'missing.yaml'), '--timeout', '100'])
+                        '--controller', 'baseline', '--config', str(tmp_path / 'missing.yaml'),
+                        '--timeout', '100'])
     out, _ = twin.communicate(timeout=150)
     assert twin.returncode == 1
     assert 'missing.yaml' in out
@@ -553,7 +556,7 @@ def test_policy_node_keeps_a_bounded_window_of_latencies():
     from quad_sim.ros.policy_node import LATENCY_WINDOW
     from quad_sim.ros.policy_node import PolicyNode
 
-    with nodes_in_process():
+    with nodes_in_process('-p', 'controller:=baseline'):
         node = PolicyNode()
         nav = np.zeros((1, 17), np.float32)
         for _ in range(LATENCY_WINDOW + 50):
@@ -570,7 +573,8 @@ def test_no_node_outlives_a_killed_twin(tmp_path, procs, watcher):
     watcher.node.create_subscription(conv.DiagnosticStatus, topics.STATUS, statuses.append,
                                      topics.DEEP)
     twin = procs.start([sys.executable, '-m', 'quad_sim.ros.twin', '--scenario', '3d',
-                        '--config', str(config_file), '--timeout', '200'])
+                        '--controller', 'baseline', '--config', str(config_file),
+                        '--timeout', '200'])
     watcher.spin_until(lambda: len(statuses) > 10, 120, 'the twin to fly')
     os.kill(twin.pid, signal.SIGKILL)  # the twin alone, not its nodes' process groups
     twin.wait(30)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,10 +37,14 @@ class PolicyFiles:
 
 
 def policy_dirs() -> list[Path]:
-    """Where policies are looked for by name, in order: ``$QUAD_POLICY_DIR`` and
-    ``policies/`` in the working directory (a source checkout, the Docker image's /ws)."""
+    """Where policies are looked for by name, in order: ``$QUAD_POLICY_DIR``, ``policies/``
+    in the working directory (a source checkout, the Docker image's /ws), and the shipped
+    policies this package installed (``share/quad_policy/policies`` of each ament prefix, then
+    of this Python's prefix), so that ``default`` flies from any directory."""
     dirs = [Path(os.environ['QUAD_POLICY_DIR'])] if 'QUAD_POLICY_DIR' in os.environ else []
-    return dirs + [Path.cwd() / 'policies']
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    installed = [Path(p) / 'share' / 'quad_policy' / 'policies' for p in [*prefixes, sys.prefix]]
+    return [*dirs, Path.cwd() / 'policies', *dict.fromkeys(installed)]
 
 
 def _flight_config(model: Path) -> Path | None:

@@ -1,6 +1,8 @@
 # Parameters of the twin's nodes, for `--params-file` (ros2 run / ros2 launch).
 # Rendered by `python -m quad_sim.ros.graph --write` from the nodes' parameter
 # tables and the twin's graph (quad_sim/ros/graph.py): edit those, not this.
+# The shipped policy's flight config (config) is relative to the repository (the
+# Docker image's /ws): run from there, or give its path.
 recorder_node:
   ros__parameters:
     # bag folder to create (must not exist); required
@@ -24,7 +26,7 @@ sim_node:
     # lockstep or realtime
     mode: lockstep
     # SimConfig YAML file, the same file the trainer and the evaluation take ('': the thesis's defaults; for the policy node, its policy's own flight config)
-    config: ''
+    config: policies/default/sim.yaml
     # the world's disturbances: 'ideal', 'realistic', 'harsh' or a profile YAML file (docs/model.md §13); '': the config's own (a policy's flight config: ideal)
     profile: ''
     # realtime: age (s) of the latest command after which the failsafe acts
@@ -40,15 +42,15 @@ sim_node:
 lidar_node:
   ros__parameters:
     # SimConfig YAML file, the same file the trainer and the evaluation take ('': the thesis's defaults; for the policy node, its policy's own flight config)
-    config: ''
+    config: policies/default/sim.yaml
     # the world's disturbances: 'ideal', 'realistic', 'harsh' or a profile YAML file (docs/model.md §13); '': the config's own (a policy's flight config: ideal)
     profile: ''
 policy_node:
   ros__parameters:
-    # 'baseline', a shipped policy's name ('default'), a policy folder or a .zip
-    controller: baseline
+    # 'baseline', a shipped policy's name ('default', the shipped one), a policy folder or a .zip
+    controller: default
     # SimConfig YAML file, the same file the trainer and the evaluation take ('': the thesis's defaults; for the policy node, its policy's own flight config)
-    config: ''
+    config: policies/default/sim.yaml
     # 'action' (once per decision, on cmd/action), 'rotor_forces' (every step, on cmd/rotor_forces) or 'auto' (actions where the config parameter is set or the controller is the baseline)
     command: auto
     # lockstep: seconds to poll for the next message without sleeping after each answer (0: sleep at once); faster, at the cost of a busy core while the loop runs

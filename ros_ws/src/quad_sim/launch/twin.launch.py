@@ -1,4 +1,4 @@
-"""ros2 launch quad_sim twin.launch.py [scenario:=3d-obstacles] [seed:=0] [controller:=baseline]
+"""ros2 launch quad_sim twin.launch.py [scenario:=3d-obstacles] [seed:=0] [controller:=default]
 [mode:=lockstep] [config:=''] [profile:=''] [command:=auto] [record:=''] [record_split:=600.0]
 [busy_poll:=0.005] [observers:=0] [use_sim_time:=auto] [foxglove:=0]
 

@@ -101,18 +101,24 @@ def callbacks(  # noqa: C901 (three small callback classes that share the run's 
                 self.last = now
                 done = self.num_timesteps - self.start_steps
                 sps = done / max(now - self.start, 1e-9)
-                left = (config.total_steps - self.num_timesteps) / max(sps, 1e-9)
+                # A run past its last stage's end (SB3 ends on a whole rollout) has none left.
+                left = max(config.total_steps - self.num_timesteps, 0) / max(sps, 1e-9)
                 stage = config.stage_at(self.num_timesteps)
                 rate = f'{np.mean(self.success):.2f}' if self.success else '-'
-                print(f'[{config.name}] {self.num_timesteps / 1e6:.2f}M / '
-                      f'{config.total_steps / 1e6:.1f}M steps, {sps:,.0f} steps/s, ETA '
-                      f'{left / 60:.0f} min, stage {stage + 1}/{len(config.stages)} '
+                print(f'[{config.name}] {self.num_timesteps:,} / {config.total_steps:,} steps, '
+                      f'{sps:,.0f} steps/s, ETA {_minutes(left)}, '
+                      f'stage {stage + 1}/{len(config.stages)} '
                       f'({"+".join(config.stages[stage].scenarios)}), success {rate}, '
                       f'progress {np.mean(self.progress) if self.progress else 0:.2f}',
                       file=sys.stderr, flush=True)
             return True
 
     return [Curriculum(), Checkpoints(), Progress()]
+
+
+def _minutes(seconds: float) -> str:
+    """A duration for a progress line: minutes, or seconds below one."""
+    return f'{seconds / 60:.0f} min' if seconds >= 60 else f'{seconds:.0f} s'
 
 
 def _apply_stage_ppo(model, ppo: PPOConfig) -> None:

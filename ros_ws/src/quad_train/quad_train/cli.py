@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from contextlib import contextmanager
 
 from quad_sim.core.config import SimConfig
+from quad_train.config import PRESET_DIR
 
 
 @contextmanager
@@ -177,9 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='quad_train', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True)
     ev = sub.add_parser('evaluate', help='fly N seeded episodes per scenario and report')
-    ev.add_argument('--controller', default='baseline',
-                    help="'baseline', a shipped policy's name ('default'), a policy folder or "
-                         'a .zip')
+    ev.add_argument('--controller', default='default',
+                    help="'baseline', a shipped policy's name ('default', the shipped one and "
+                         'the default), a policy folder or a .zip')
     ev.add_argument('--scenario', nargs='+', default=['3d'],
                     help="scenario names or YAML files, or 'all' (default: 3d)")
     ev.add_argument('--episodes', type=int, default=50, help='episodes per scenario')
@@ -196,9 +197,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_ray_arguments(ev)
     ev.set_defaults(func=_evaluate)
     tr = sub.add_parser('train', help='train PPO through a curriculum (checkpoints, resume)')
+    presets = ', '.join(repr(p.stem) for p in sorted(PRESET_DIR.glob('*.yaml')))
     tr.add_argument('--preset', default=None,
-                    help="'fast' (default), 'thesis' or a TrainConfig YAML file")
-    tr.add_argument('--out', default=None, help='run folder (default runs/<name>)')
+                    help=f"a preset ({presets}; default 'fast') or a TrainConfig YAML file")
+    tr.add_argument('--out', default=None,
+                    help='run folder (default runs/<last scenario>__<preset>__<seed>__<time>)')
     tr.add_argument('--resume', default=None, help='a checkpoint .zip of a run to continue')
     tr.add_argument('--total-steps', type=int, default=None,
                     help='cut the curriculum to this many steps (a short run)')

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 from dataclasses import dataclass
 from dataclasses import field
@@ -32,7 +33,7 @@ class Options:
 
     scenario: str = field(default='3d-obstacles', metadata={'help': 'scenario name or YAML'})
     seed: int = field(default=0, metadata={'help': 'seed of the first episode'})
-    controller: str = field(default='baseline', metadata={
+    controller: str = field(default='default', metadata={
         'help': "'baseline', a shipped policy's name ('default'), a policy folder or a .zip"})
     mode: str = field(default='lockstep', metadata={
         'help': "'lockstep' (each step waits for its command) or 'realtime' (100 Hz)"})
@@ -105,17 +106,24 @@ class NodeSpec:
     parameters: dict[str, Any]
 
 
-def flight_config(options: Options) -> str:
-    """The ``config`` every node gets: the given one, else a policy's flight config."""
+def flight_config(options: Options, root: Path | None = None) -> str:
+    """The ``config`` every node gets: the given one, else a policy's flight config (with
+    ``root``, a rendered file's: relative to it where the policy is under it, as the Docker
+    image's /ws and a checkout both hold ``policies/``)."""
     if options.config:
         return options.config
     from quad_sim.controllers import flight_config_file
 
     file = flight_config_file(options.controller)
-    return '' if file is None else str(file.resolve())
+    if file is None:
+        return ''
+    file = file.resolve()
+    if root is not None and file.is_relative_to(root.resolve()):
+        return str(file.relative_to(root.resolve()))
+    return str(file)
 
 
-def nodes(options: Options) -> list[NodeSpec]:
+def nodes(options: Options, root: Path | None = None) -> list[NodeSpec]:
     """The nodes of a twin, in the order they start (the recorder first, so that it sees
     everything) and stop in reverse, but for the sim, which stops first: nothing flies
     without its vehicle side. (Started before its LIDAR and policy nodes, the sim has matched
@@ -128,7 +136,7 @@ def nodes(options: Options) -> list[NodeSpec]:
                 else options.use_sim_time == 'true'}
     # The two nodes of every lockstep step poll for its next message instead of sleeping.
     poll = {'busy_poll': options.busy_poll} if lockstep else {}
-    config = flight_config(options)
+    config = flight_config(options, root)
     config = {'config': config} if config else {}
     world = {'profile': options.profile} if options.profile else {}
     out = []
@@ -188,13 +196,15 @@ def _yaml_scalar(value: Any) -> str:
     return text(value)
 
 
-def render_template() -> str:
+def render_template(root: Path) -> str:
     """``config/twin.yaml``: every parameter of every node, at the value the default twin
     gives it (else its default), with its description."""
     lines = ["# Parameters of the twin's nodes, for `--params-file` (ros2 run / ros2 launch).",
              "# Rendered by `python -m quad_sim.ros.graph --write` from the nodes' parameter",
-             "# tables and the twin's graph (quad_sim/ros/graph.py): edit those, not this."]
-    given = {n.executable: n.parameters for n in nodes(Options(record='runs/bag'))}
+             "# tables and the twin's graph (quad_sim/ros/graph.py): edit those, not this.",
+             "# The shipped policy's flight config (config) is relative to the repository (the",
+             "# Docker image's /ws): run from there, or give its path."]
+    given = {n.executable: n.parameters for n in nodes(Options(record='runs/bag'), root)}
     for name, table in _tables().items():
         lines += [f'{name}:', '  ros__parameters:']
         values = given.get(name, {})
@@ -207,7 +217,7 @@ def render_template() -> str:
     return '\n'.join(lines) + '\n'
 
 
-def render_compose() -> str:
+def render_compose(root: Path) -> str:
     """``docker/compose.yaml``: one container per node of the default twin, recorded."""
     lines = [
         '# One container per node of the twin, talking DDS across containers on a private',
@@ -227,7 +237,7 @@ def render_compose() -> str:
         '',
         'services:',
     ]
-    for node in nodes(Options(record='/runs/compose/bag')):
+    for node in nodes(Options(record='/runs/compose/bag'), root):
         args = ' '.join(f'-p {k}:={text(v)}' for k, v in node.parameters.items())
         lines += [f'  {node.executable.removesuffix("_node")}:', '    <<: *node',
                   f'    command: ros2 run quad_sim {node.executable}'
@@ -245,7 +255,17 @@ def main(argv: list[str] | None = None) -> int:
                         help='the repository (default: the working directory)')
     args = parser.parse_args(argv)
     stale = []
-    for name, rendered in ((TEMPLATE, render_template()), (COMPOSE, render_compose())):
+    # The repository's own policies, wherever this runs from (not an installed copy).
+    previous = os.environ.get('QUAD_POLICY_DIR')
+    os.environ['QUAD_POLICY_DIR'] = str(args.root / 'policies')
+    try:
+        files = ((TEMPLATE, render_template(args.root)), (COMPOSE, render_compose(args.root)))
+    finally:
+        if previous is None:
+            del os.environ['QUAD_POLICY_DIR']
+        else:
+            os.environ['QUAD_POLICY_DIR'] = previous
+    for name, rendered in files:
         file = args.root / name
         if args.write:
             file.write_text(rendered)

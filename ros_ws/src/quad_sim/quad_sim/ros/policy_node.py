@@ -73,8 +73,8 @@ class PolicyNode(Node):
     NAME = 'policy_node'
     PARAMETERS = {
         'controller': runtime.Parameter(
-            BASELINE, "'baseline', a shipped policy's name ('default'), a policy folder or a "
-            '.zip'),
+            'default', "'baseline', a shipped policy's name ('default', the shipped one), a "
+            'policy folder or a .zip'),
         'config': runtime.CONFIG,
         'command': runtime.choice(
             "'action' (once per decision, on cmd/action), 'rotor_forces' (every step, on "

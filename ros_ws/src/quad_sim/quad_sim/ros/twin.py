@@ -1,6 +1,6 @@
 """twin: start the digital twin, one OS process per node, supervise it, stop it cleanly.
 
-    twin --scenario 3d-obstacles --seed 0 --controller baseline --mode lockstep \\
+    twin --scenario 3d-obstacles --seed 0 --controller default --mode lockstep \\
          --record runs/x --episodes 1
 
 It starts the nodes of the twin's graph (:mod:`quad_sim.ros.graph`: path_node, sim_node,
