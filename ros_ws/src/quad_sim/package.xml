@@ -23,7 +23,8 @@
   <!-- mcap (recording), foxglove-sdk (the live view) and numba (the core's compiled loops)
        come from PyPI (requirements.txt, docker/Dockerfile): rosdep's python3-numba key has no Ubuntu noble
        (Jazzy) entry, so declaring it would break `rosdep install`. -->
-  <!-- Trained policies fly through quad_policy (torch and SB3 load only then). -->
+  <!-- Trained policies fly through quad_policy (torch and SB3 load only then); the shipped
+       one is every entry point's default. -->
   <exec_depend>quad_policy</exec_depend>
 
   <exec_depend>launch</exec_depend>

@@ -24,8 +24,9 @@ setup(
         # executables there come as data files (links to bin/_entry, copied as files).
         ('lib/' + package_name, ['bin/' + n for n in NODES]),
     ],
+    # quad_policy as package.xml has it: the shipped policy is every entry point's default.
     install_requires=['setuptools', 'numpy', 'numba', 'pyyaml', 'matplotlib', 'mcap',
-                      'foxglove-sdk'],
+                      'foxglove-sdk', 'quad_policy'],
     python_requires='>=3.10',
     zip_safe=True,
     maintainer='quad_sim maintainers',

@@ -14,7 +14,9 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools', 'numpy', 'gymnasium', 'stable-baselines3', 'matplotlib'],
+    # The same graph as package.xml: quad_train wraps the core and flies trained policies.
+    install_requires=['setuptools', 'quad_sim', 'quad_policy', 'numpy', 'gymnasium',
+                      'stable-baselines3', 'matplotlib'],
     # Sharded evaluation and sweeps only (quad_train.cluster, quad_train.sweep).
     extras_require={'ray': ['ray[tune]>=2.61']},
     python_requires='>=3.10',
