@@ -131,7 +131,7 @@ def lockstep_loops() -> list[tuple[str, list[str]]]:
     every 10 steps), with the twin's defaults (actions, which the sim flies between the
     decisions; busy polling); then without busy polling (``--busy-poll 0``), and the shipped
     policy sending rotor forces every step (``--command rotor_forces``)."""
-    loops = [('baseline', [])]
+    loops = [('baseline', ['--controller', 'baseline'])]
     shipped = Path(__file__).resolve().parents[1] / 'policies' / 'default'
     if (shipped / 'model.zip').is_file():
         loops.append(('shipped policy', ['--controller', str(shipped / 'model.zip'),
@@ -163,7 +163,7 @@ def realtime(node: Node, seconds: float) -> tuple[np.ndarray, int]:
     node.create_subscription(conv.DiagnosticStatus, topics.STATUS, on_status, topics.DEEP)
     procs = [start('-m', f'quad_sim.ros.{n}', '--ros-args', *p) for n, p in (
         ('path_node', ['-p', 'scenario:=3d', '-p', 'seed:=0']),
-        ('lidar_node', []), ('policy_node', []),
+        ('lidar_node', []), ('policy_node', ['-p', 'controller:=baseline']),
         ('sim_node', ['-p', 'mode:=realtime']))]
     try:
         spin_until(node, lambda: len(arrivals) > 200, 60)  # running, discovery settled
@@ -312,7 +312,8 @@ def main() -> None:
     if args.view_client:
         return view_client_main(args.view_client)
     seconds = 10.0 if args.quick else args.realtime_seconds
-    rclpy.init()
+    # The callbacks' policy node flies the baseline (not every entry point's default).
+    rclpy.init(args=['--ros-args', '-p', 'policy_node:controller:=baseline'])
     node = Node('bench_twin')
     rtt = round_trip(node, 200 if args.quick else 1000)
     ends: list[dict] = []
