@@ -25,6 +25,7 @@ from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics
 from quad_sim.ros import wire
+from quad_sim.ros.layout import LayoutParts
 
 
 class LidarNode(Node):
@@ -42,7 +43,7 @@ class LidarNode(Node):
         self.spheres: tuple[np.ndarray, np.ndarray] | None = None
         # The episode's key (from its layout) and where its step 0 is: what the noise is
         # drawn with.
-        self.layout: dict[str, tuple] = {}
+        self.layout = LayoutParts(self, ('path', 'start'))
         self.key: np.uint64 | None = None
         self.first_tick = self.last_tick = None
         self.start: np.ndarray | None = None  # the episode's first position, once seen
@@ -76,14 +77,8 @@ class LidarNode(Node):
         self._layout_part('start', msg, lambda m: conv.pose_to_start(m)[0])
 
     def _layout_part(self, name: str, msg, parse) -> None:
-        try:
-            self.layout[name] = (conv.layout_stamp(msg), parse(msg))
-        except (conv.MessageError, ValueError) as err:
-            self.get_logger().error(f'rejected {name}: {err}', throttle_duration_sec=1.0)
-            return
-        parts = [self.layout.get(n) for n in ('path', 'start')]
-        if all(parts) and parts[0][0] == parts[1][0]:  # one layout, one stamp
-            self.key = episode_key(parts[1][1], parts[0][1])
+        if self.layout.add(name, msg, parse):
+            self.key = episode_key(self.layout['start'], self.layout['path'])
 
     def _on_state(self, data: bytes) -> None:
         try:
@@ -125,7 +120,7 @@ class LidarNode(Node):
         episode's first state was): its key draws the noise. A layout comes on topics of its
         own, so an episode's first state can come before it."""
         return (self.key is not None and self.start is not None
-                and np.array_equal(self.layout['start'][1], self.start))
+                and np.array_equal(self.layout['start'], self.start))
 
     def scan(self, x: np.ndarray, stamp: tuple[int, int], step: int = 0) -> bytes:
         """The serialised scan cloud of state ``x`` (13,) at step ``step`` of the episode,

@@ -78,6 +78,7 @@ from quad_sim.ros import conversions as conv
 from quad_sim.ros import runtime
 from quad_sim.ros import topics
 from quad_sim.ros import wire
+from quad_sim.ros.layout import LayoutParts
 
 LATENCY_WINDOW = 10_000
 """Latencies kept for the realtime latency figures."""
@@ -132,7 +133,7 @@ class SimNode(Node):
         self.dt = self.config.params.step_size
         self.sim = BatchSimulator(1, self.config)
         self.clock = DecisionClock.for_config(self.config)
-        self.layout: dict[str, object] = {}
+        self.layout = LayoutParts(self, ('path', 'obstacles', 'start'))
         self.episode = -1
         self.tick = 0  # sim time in steps; time = tick * dt
         self.first_tick = 0  # of the current episode
@@ -169,27 +170,19 @@ class SimNode(Node):
     # --- layout and episodes ------------------------------------------------------------
 
     def _on_path(self, msg: conv.Path) -> None:
-        self._layout_part('path', msg, conv.path_to_waypoints)
+        if self.layout.add('path', msg, conv.path_to_waypoints):
+            self.start_episode()
 
     def _on_obstacles(self, msg: conv.MarkerArray) -> None:
-        self._layout_part('obstacles', msg, conv.markers_to_spheres)
+        if self.layout.add('obstacles', msg, conv.markers_to_spheres):
+            self.start_episode()
 
     def _on_start(self, msg: conv.PoseStamped) -> None:
-        self._layout_part('start', msg, conv.pose_to_start)
-
-    def _layout_part(self, key: str, msg, parse) -> None:
-        try:
-            value, stamp = parse(msg), conv.layout_stamp(msg)
-        except conv.MessageError as err:
-            self.get_logger().error(f'rejected {key}: {err}', throttle_duration_sec=1.0)
-            return
-        self.layout[key] = (stamp, value)
-        stamps = {v[0] for v in self.layout.values()}
-        if len(self.layout) == 3 and len(stamps) == 1:
+        if self.layout.add('start', msg, conv.pose_to_start):
             self.start_episode()
 
     def scenario(self) -> Scenario:
-        (_, waypoints), (_, (centers, radii)), (_, (start, yaw)) = (
+        waypoints, (centers, radii), (start, yaw) = (
             self.layout['path'], self.layout['obstacles'], self.layout['start'])
         # A scenario starts on the path's heading; its trip through an ENU quaternion moves
         # the start pose's yaw by an ulp or two, which after a few thousand steps is another
@@ -218,8 +211,8 @@ class SimNode(Node):
         self.publish_state()
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
-        if len(self.layout) < 3:
-            response.success, response.message = False, 'no layout received yet'
+        if not self.layout.whole():
+            response.success, response.message = False, 'no whole layout received yet'
             return response
         self.start_episode()
         response.success, response.message = True, f'episode {self.episode}'
