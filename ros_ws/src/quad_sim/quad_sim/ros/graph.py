@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
 import sys
 from dataclasses import dataclass
 from dataclasses import field
@@ -108,13 +107,17 @@ class NodeSpec:
 
 def flight_config(options: Options, root: Path | None = None) -> str:
     """The ``config`` every node gets: the given one, else a policy's flight config (with
-    ``root``, a rendered file's: relative to it where the policy is under it, as the Docker
-    image's /ws and a checkout both hold ``policies/``)."""
+    ``root``, a rendered file's: a shipped policy's of ``root``'s own ``policies/``, not an
+    installed copy, relative to ``root``, as the Docker image's /ws and a checkout both hold
+    ``policies/``)."""
     if options.config:
         return options.config
     from quad_sim.controllers import flight_config_file
 
-    file = flight_config_file(options.controller)
+    name: str | Path = options.controller
+    if root is not None and (root / 'policies' / name).is_dir():
+        name = root / 'policies' / name
+    file = flight_config_file(name)
     if file is None:
         return ''
     file = file.resolve()
@@ -255,17 +258,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='the repository (default: the working directory)')
     args = parser.parse_args(argv)
     stale = []
-    # The repository's own policies, wherever this runs from (not an installed copy).
-    previous = os.environ.get('QUAD_POLICY_DIR')
-    os.environ['QUAD_POLICY_DIR'] = str(args.root / 'policies')
-    try:
-        files = ((TEMPLATE, render_template(args.root)), (COMPOSE, render_compose(args.root)))
-    finally:
-        if previous is None:
-            del os.environ['QUAD_POLICY_DIR']
-        else:
-            os.environ['QUAD_POLICY_DIR'] = previous
-    for name, rendered in files:
+    for name, rendered in ((TEMPLATE, render_template(args.root)),
+                           (COMPOSE, render_compose(args.root))):
         file = args.root / name
         if args.write:
             file.write_text(rendered)
